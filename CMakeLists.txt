@@ -1,0 +1,84 @@
+cmake_minimum_required(VERSION 3.20)
+project(sabiom VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SABIOM_BUILD_TESTS "Build the tests" ON)
+option(SABIOM_BUILD_BENCH "Build the benchmarks" ON)
+option(SABIOM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(OpenMP REQUIRED)
+
+# SuiteSparse/CHOLMOD has no CMake config on Debian 12: find it by path.
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+find_library(SUITESPARSE_CONFIG_LIBRARY suitesparseconfig REQUIRED)
+add_library(sabiom_cholmod INTERFACE)
+target_include_directories(sabiom_cholmod INTERFACE ${CHOLMOD_INCLUDE_DIR})
+target_link_libraries(sabiom_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${SUITESPARSE_CONFIG_LIBRARY})
+
+set(SABIOM_WARNINGS -Wall -Wextra -Wpedantic)
+if(SABIOM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+file(GLOB SABIOM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(sabiom ${SABIOM_SOURCES})
+add_library(sabiom::sabiom ALIAS sabiom)
+target_include_directories(sabiom PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_options(sabiom PRIVATE ${SABIOM_WARNINGS})
+target_compile_definitions(sabiom PRIVATE SABIOM_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/sabiom"
+  SABIOM_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+target_link_libraries(sabiom PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json
+  $<BUILD_INTERFACE:sabiom_cholmod> OpenMP::OpenMP_CXX)
+if(NOT BUILD_SHARED_LIBS)
+  # Static consumers of the installed package need CHOLMOD and OpenMP too.
+  target_link_libraries(sabiom INTERFACE $<INSTALL_INTERFACE:${CHOLMOD_LIBRARY};${SUITESPARSE_CONFIG_LIBRARY}>)
+endif()
+
+file(GLOB SABIOM_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/apps/sabiom/*.cpp)
+add_executable(sabiom_cli ${SABIOM_APP_SOURCES})
+set_target_properties(sabiom_cli PROPERTIES OUTPUT_NAME sabiom)
+target_compile_options(sabiom_cli PRIVATE ${SABIOM_WARNINGS})
+target_link_libraries(sabiom_cli PRIVATE sabiom nlohmann_json::nlohmann_json CLI11::CLI11)
+
+install(TARGETS sabiom EXPORT sabiomTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS sabiom_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/sabiom DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/sabiom)
+install(EXPORT sabiomTargets NAMESPACE sabiom:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sabiom)
+configure_package_config_file(cmake/sabiomConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/sabiomConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sabiom)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/sabiomConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sabiomConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/sabiomConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sabiom)
+
+if(SABIOM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+  add_subdirectory(examples)
+endif()
+if(SABIOM_BUILD_BENCH AND NOT SABIOM_SANITIZE)
+  add_subdirectory(bench)
+endif()

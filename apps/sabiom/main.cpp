@@ -1,0 +1,32 @@
+// sabiom: biomechanical facial animation from the command line.
+#include "commands.hpp"
+
+#include <sabiom/error.hpp>
+
+#include <cstdio>
+#include <exception>
+#include <iostream>
+
+int main(int argc, char** argv) {
+  CLI::App app{"SABiom: biomechanical facial animation (skin, fascia and bone, driven by lip muscles)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "sabiom 0.1.0");
+  std::function<int()> run;
+  auto set_run = [&run](std::function<int()> f) { run = std::move(f); };
+  sabiom::cli::add_info(app, set_run);
+  sabiom::cli::add_tissue(app, set_run);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    return run ? run() : 0;
+  } catch (const sabiom::Error& e) {
+    std::cerr << "sabiom: error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "sabiom: internal error: " << e.what() << "\n";
+    return 2;
+  }
+}

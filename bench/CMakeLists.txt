@@ -1,0 +1,7 @@
+find_package(benchmark REQUIRED)
+file(GLOB SABIOM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(SABIOM_BENCH_SOURCES)
+  add_executable(sabiom_bench ${SABIOM_BENCH_SOURCES})
+  target_compile_options(sabiom_bench PRIVATE ${SABIOM_WARNINGS})
+  target_link_libraries(sabiom_bench PRIVATE sabiom benchmark::benchmark)
+endif()

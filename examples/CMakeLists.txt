@@ -1,0 +1,8 @@
+file(GLOB SABIOM_EXAMPLES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+foreach(src ${SABIOM_EXAMPLES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(example_${name} ${src})
+  target_compile_options(example_${name} PRIVATE ${SABIOM_WARNINGS})
+  target_link_libraries(example_${name} PRIVATE sabiom)
+  add_test(NAME example_${name} COMMAND example_${name} ${CMAKE_CURRENT_BINARY_DIR}/${name}_out)
+endforeach()

@@ -1,0 +1,106 @@
+#!/usr/bin/env bash
+# SABiom set-up: installs every dependency (Debian packages, the default face from npm), builds,
+# and then runs one of:
+#   main     the main job on the default face (default)
+#   test     every test (the normal build, then the ASan + UBSan build, then clang-format)
+#   install  only the dependencies and the face asset
+#   build    dependencies, face asset and the build
+# Safe to run again: installed packages and the cached face are kept.
+set -euo pipefail
+
+MODE="${1:-main}"
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+BUILD="${SABIOM_BUILD_DIR:-$ROOT/build}"
+JOBS="${SABIOM_JOBS:-$(nproc)}"
+FACE_PKG="@mediapipe/face_mesh"
+FACE_VERSION="0.4.1657299874"
+FACE_SHA256="c08a7e0742a326285da666cf81d77c8b6f3a181a2ee948cadaf166008e0d3bc7"
+CACHE="${XDG_CACHE_HOME:-$HOME/.cache}/sabiom"
+FACE_DIR="$CACHE/npm/node_modules/$FACE_PKG"
+
+log() { printf '[setup] %s\n' "$*"; }
+
+PACKAGES=(build-essential cmake ninja-build pkg-config git ca-certificates nodejs npm
+  libeigen3-dev libsuitesparse-dev libcli11-dev nlohmann-json3-dev libtinygltf-dev
+  libgtest-dev libgmock-dev libbenchmark-dev clang-format)
+
+install_packages() {
+  local missing=()
+  for p in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  if [ "${#missing[@]}" -eq 0 ]; then
+    log "Debian packages: all present"
+    return
+  fi
+  log "installing Debian packages: ${missing[*]}"
+  local SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+}
+
+install_face() {
+  if [ -f "$FACE_DIR/.sabiom-verified" ] && [ -f "$FACE_DIR/face_mesh_solution_packed_assets.data" ]; then
+    log "default face: $FACE_PKG@$FACE_VERSION in $FACE_DIR"
+    return
+  fi
+  log "fetching $FACE_PKG@$FACE_VERSION from the npm registry into $CACHE"
+  local tmp
+  tmp="$(mktemp -d)"
+  (cd "$tmp" && npm pack --silent "$FACE_PKG@$FACE_VERSION" >/dev/null)
+  local tgz
+  tgz="$(ls "$tmp"/*.tgz)"
+  local sum
+  sum="$(sha256sum "$tgz" | cut -d' ' -f1)"
+  if [ "$sum" != "$FACE_SHA256" ]; then
+    echo "setup: SHA-256 of $tgz is $sum, expected $FACE_SHA256: refusing to use it" >&2
+    rm -rf "$tmp"
+    exit 1
+  fi
+  rm -rf "$FACE_DIR"
+  mkdir -p "$FACE_DIR"
+  tar -xzf "$tgz" -C "$FACE_DIR" --strip-components=1
+  echo "$FACE_SHA256  $(basename "$tgz")" > "$FACE_DIR/.sabiom-verified"
+  rm -rf "$tmp"
+  log "default face verified (SHA-256 $FACE_SHA256)"
+}
+
+build() {
+  local dir="$1"
+  shift
+  cmake -S "$ROOT" -B "$dir" -G Ninja "$@" >/dev/null
+  cmake --build "$dir" -j "$JOBS"
+}
+
+install_packages
+install_face
+export SABIOM_FACE_MESH_DIR="$FACE_DIR"
+
+case "$MODE" in
+  install) ;;
+  build) build "$BUILD" -DCMAKE_BUILD_TYPE=Release ;;
+  main)
+    build "$BUILD" -DCMAKE_BUILD_TYPE=Release
+    OUT="${SABIOM_OUT:-$ROOT/sabiom-out}"
+    "$BUILD/sabiom" info
+    "$BUILD/sabiom" tissue --out "$OUT/tissue"
+    log "results are in $OUT"
+    ;;
+  test)
+    build "$BUILD" -DCMAKE_BUILD_TYPE=Release
+    log "tests (Release)"
+    (cd "$BUILD" && ctest --output-on-failure -j "$JOBS")
+    log "tests under AddressSanitizer + UndefinedBehaviorSanitizer"
+    build "$BUILD-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSABIOM_SANITIZE=ON -DSABIOM_BUILD_BENCH=OFF
+    (cd "$BUILD-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+      SABIOM_SANITIZER_BUILD=1 ctest --output-on-failure -j "$JOBS")
+    log "clang-format check"
+    (cd "$ROOT" && git ls-files '*.cpp' '*.hpp' | xargs clang-format --dry-run -Werror)
+    log "all checks passed"
+    ;;
+  *)
+    echo "usage: scripts/setup.sh [main|test|install|build]" >&2
+    exit 2
+    ;;
+esac

@@ -1,0 +1,481 @@
+#include <sabiom/error.hpp>
+#include <sabiom/face.hpp>
+#include <sabiom/mediapipe.hpp>
+#include <sabiom/mesh_io.hpp>
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <deque>
+#include <map>
+#include <numbers>
+#include <limits>
+#include <queue>
+#include <set>
+
+namespace sabiom {
+
+namespace {
+
+bool has_directed(const std::vector<Tri>& tris, int a, int b) {
+  for (const Tri& t : tris) {
+    for (int k = 0; k < 3; ++k) {
+      if (t[k] == a && t[(k + 1) % 3] == b) return true;
+    }
+  }
+  return false;
+}
+
+void flip(Tri& t) { std::swap(t[1], t[2]); }
+
+// Floods over edges from `seeds`, never expanding out of a vertex in `walls` (walls are reached
+// but not passed).
+std::vector<bool> flood(const Topology& topo, const std::vector<int>& seeds,
+                        const std::vector<bool>& walls) {
+  std::vector<bool> seen(topo.neighbours.size(), false);
+  std::deque<int> queue;
+  for (int s : seeds) {
+    seen[s] = true;
+    queue.push_back(s);
+  }
+  while (!queue.empty()) {
+    const int v = queue.front();
+    queue.pop_front();
+    if (walls[v]) continue;
+    for (int w : topo.neighbours[v]) {
+      if (!seen[w]) {
+        seen[w] = true;
+        queue.push_back(w);
+      }
+    }
+  }
+  return seen;
+}
+
+// Graph distance (edge lengths) from `seeds`, never expanding out of a vertex in `walls`.
+std::vector<double> distances(const Topology& topo, const std::vector<Vec3>& P,
+                              const std::vector<int>& seeds, const std::vector<bool>& walls,
+                              const std::vector<bool>& allowed) {
+  const std::size_t n = topo.neighbours.size();
+  std::vector<double> d(n, std::numeric_limits<double>::infinity());
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  for (int s : seeds) {
+    d[s] = 0;
+    queue.emplace(0.0, s);
+  }
+  while (!queue.empty()) {
+    const auto [dv, v] = queue.top();
+    queue.pop();
+    if (dv > d[v] || walls[v]) continue;
+    for (int w : topo.neighbours[v]) {
+      if (!allowed[w]) continue;
+      const double nd = dv + (P[w] - P[v]).norm();
+      if (nd < d[w]) {
+        d[w] = nd;
+        queue.emplace(nd, w);
+      }
+    }
+  }
+  return d;
+}
+
+// The red lip: the ring between the outer lip contour and the mouth opening. A vertex belongs
+// to the upper or lower lip by which side of the seam is nearer along the surface.
+std::vector<LipPart> mediapipe_lip_parts(const Topology& topo, const std::vector<Vec3>& P,
+                                         const std::vector<std::pair<int, int>>& seam) {
+  const std::size_t n = topo.neighbours.size();
+  std::vector<bool> outer(n, false);
+  for (int v : mediapipe::kOuterUpperLip) outer[v] = true;
+  for (int v : mediapipe::kOuterLowerLip) outer[v] = true;
+  std::vector<int> seeds;
+  for (const auto& [u, l] : seam) seeds.push_back(u);
+  const auto ring = flood(topo, seeds, outer);
+  std::vector<bool> walls(n, false);
+  walls[mediapipe::kInnerUpperLip.front()] = true;
+  walls[mediapipe::kInnerUpperLip.back()] = true;
+  std::vector<int> up_seeds, low_seeds;
+  for (const auto& [u, l] : seam) {
+    up_seeds.push_back(u);
+    low_seeds.push_back(l);
+  }
+  const auto du = distances(topo, P, up_seeds, walls, ring);
+  const auto dl = distances(topo, P, low_seeds, walls, ring);
+  std::vector<LipPart> part(n, LipPart::None);
+  for (std::size_t v = 0; v < n; ++v) {
+    if (!ring[v]) continue;
+    if (du[v] < dl[v]) {
+      part[v] = LipPart::Upper;
+    } else if (dl[v] < du[v]) {
+      part[v] = LipPart::Lower;
+    } else {
+      part[v] = LipPart::Corner;
+    }
+  }
+  part[mediapipe::kInnerUpperLip.front()] = LipPart::Corner;
+  part[mediapipe::kInnerUpperLip.back()] = LipPart::Corner;
+  part[mediapipe::kOuterUpperLip.front()] = LipPart::Corner;
+  part[mediapipe::kOuterUpperLip.back()] = LipPart::Corner;
+  return part;
+}
+
+}  // namespace
+
+LipCut cut_lips(std::vector<Vec3>& positions, std::vector<Vec2>& uv,
+                const std::vector<Tri>& triangles) {
+  using mediapipe::kInnerLowerLip;
+  using mediapipe::kInnerUpperLip;
+  const int n0 = static_cast<int>(positions.size());
+  std::vector<int> side(n0, 0);  // 1 upper interior, 2 lower interior, 3 corner
+  for (std::size_t k = 1; k + 1 < kInnerUpperLip.size(); ++k) side[kInnerUpperLip[k]] = 1;
+  for (std::size_t k = 1; k + 1 < kInnerLowerLip.size(); ++k) side[kInnerLowerLip[k]] = 2;
+  side[kInnerUpperLip.front()] = 3;
+  side[kInnerUpperLip.back()] = 3;
+
+  LipCut cut;
+  std::vector<Tri> kept;
+  for (const Tri& t : triangles) {
+    bool all_in = true, has_up = false, has_low = false;
+    for (int v : t) {
+      all_in = all_in && side[v] != 0;
+      has_up = has_up || side[v] == 1;
+      has_low = has_low || side[v] == 2;
+    }
+    if (all_in && has_up && has_low) {
+      ++cut.removed_triangles;
+    } else {
+      kept.push_back(t);
+    }
+  }
+
+  const std::size_t m = kInnerUpperLip.size();  // 11 points, 9 interior
+  std::vector<int> su(m), sl(m);
+  su[0] = sl[0] = kInnerUpperLip.front();
+  su[m - 1] = sl[m - 1] = kInnerUpperLip.back();
+  for (std::size_t k = 1; k + 1 < m; ++k) {
+    const Vec3 mid = 0.5 * (positions[kInnerUpperLip[k]] + positions[kInnerLowerLip[k]]);
+    su[k] = static_cast<int>(positions.size());
+    positions.push_back(mid);
+    sl[k] = static_cast<int>(positions.size());
+    positions.push_back(mid);
+    if (!uv.empty()) {
+      const Vec2 muv = 0.5 * (uv[kInnerUpperLip[k]] + uv[kInnerLowerLip[k]]);
+      uv.push_back(muv);
+      uv.push_back(muv);
+    }
+    cut.seam_pairs.emplace_back(su[k], sl[k]);
+  }
+
+  auto strip = [&](const auto& contour, const std::vector<int>& seam) {
+    std::vector<Tri> tris;
+    tris.push_back({contour[0], contour[1], seam[1]});
+    for (std::size_t k = 1; k + 2 < m; ++k) {
+      tris.push_back({contour[k], contour[k + 1], seam[k + 1]});
+      tris.push_back({contour[k], seam[k + 1], seam[k]});
+    }
+    tris.push_back({contour[m - 2], contour[m - 1], seam[m - 2]});
+    // The kept triangle on the other side of contour edge (c1, c2) must traverse it oppositely.
+    if (has_directed(kept, contour[1], contour[2])) {
+      for (Tri& t : tris) flip(t);
+    }
+    return tris;
+  };
+  // The inner corners (78, 308) are tucked into a 180-degree fold of the canonical mesh (their
+  // two lip-side triangles face opposite ways). Open the fold: move each corner halfway from its
+  // lip-side neighbour toward the first seam vertex, so that the corner is a smooth end of the
+  // slit that subdivision and the tissue offset can follow.
+  for (int end = 0; end < 2; ++end) {
+    const int c = end == 0 ? kInnerUpperLip.front() : kInnerUpperLip.back();
+    const int s1 = end == 0 ? su[1] : su[m - 2];
+    const int cu = end == 0 ? kInnerUpperLip[1] : kInnerUpperLip[m - 2];
+    const int cl = end == 0 ? kInnerLowerLip[1] : kInnerLowerLip[m - 2];
+    Vec3 outside = Vec3::Zero();
+    int count = 0;
+    for (const Tri& t : kept) {
+      const bool has_c = t[0] == c || t[1] == c || t[2] == c;
+      if (!has_c) continue;
+      for (int v : t) {
+        if (v != c && v != cu && v != cl) {
+          outside += positions[v];
+          ++count;
+        }
+      }
+    }
+    if (count > 0) positions[c] = 0.5 * (outside / count + positions[s1]);
+  }
+  const auto up = strip(kInnerUpperLip, su);
+  const auto low = strip(kInnerLowerLip, sl);
+  cut.triangles = kept;
+  cut.triangles.insert(cut.triangles.end(), up.begin(), up.end());
+  cut.triangles.insert(cut.triangles.end(), low.begin(), low.end());
+  return cut;
+}
+
+Face mediapipe_face(const TriMesh& canonical, const std::string& source) {
+  if (canonical.num_vertices() != mediapipe::kNumVertices) {
+    throw file_error(source, "expected " + std::to_string(mediapipe::kNumVertices) +
+                                 " vertices for MediaPipe topology, found " +
+                                 std::to_string(canonical.num_vertices()));
+  }
+  Face face;
+  face.source = source;
+  face.mediapipe_topology = true;
+  face.landmark_vertices = mediapipe::kNumVertices;
+  face.skin.positions = canonical.positions;
+  face.skin.uv = canonical.uv;
+  LipCut cut = cut_lips(face.skin.positions, face.skin.uv, canonical.triangles);
+  if (cut.removed_triangles != 18) {
+    throw file_error(source, "the lip strip between the inner lip contours has " +
+                                 std::to_string(cut.removed_triangles) +
+                                 " triangles, expected 18: not the MediaPipe canonical topology");
+  }
+  face.skin.triangles = std::move(cut.triangles);
+  face.seam_pairs = std::move(cut.seam_pairs);
+  const Topology topo = build_topology(face.skin.triangles, face.skin.num_vertices(), source);
+  validate_geometry(face.skin, source);
+  face.lip = mediapipe_lip_parts(topo, face.skin.positions, face.seam_pairs);
+  for (const auto& lm : mediapipe::kNamedLandmarks) face.landmarks[lm.name] = lm.index;
+  return face;
+}
+
+Face load_default_face() {
+  const std::string dir = mediapipe::default_package_dir();
+  return mediapipe_face(mediapipe::load_canonical_mesh(dir), dir + " (MediaPipe canonical face)");
+}
+
+namespace {
+bool is_mediapipe_topology(const TriMesh& mesh) {
+  if (mesh.num_vertices() != mediapipe::kNumVertices ||
+      mesh.num_triangles() != mediapipe::kNumTriangles) {
+    return false;
+  }
+  // The inner lip contours must be joined by edges as in the canonical mesh.
+  std::set<Edge> edges;
+  for (const Tri& t : mesh.triangles) {
+    for (int k = 0; k < 3; ++k) edges.insert(std::minmax(t[k], t[(k + 1) % 3]));
+  }
+  for (std::size_t k = 0; k + 1 < mediapipe::kInnerUpperLip.size(); ++k) {
+    if (!edges.count(std::minmax(mediapipe::kInnerUpperLip[k], mediapipe::kInnerUpperLip[k + 1])))
+      return false;
+    if (!edges.count(std::minmax(mediapipe::kInnerLowerLip[k], mediapipe::kInnerLowerLip[k + 1])))
+      return false;
+  }
+  return true;
+}
+}  // namespace
+
+Face load_face(const std::string& path, const std::string& landmarks_path, double scale) {
+  TriMesh mesh = load_mesh(path, scale);
+  validate_geometry(mesh, path);
+  (void)build_topology(mesh.triangles, mesh.num_vertices(), path);
+  Face face;
+  if (is_mediapipe_topology(mesh)) {
+    face = mediapipe_face(mesh, path);
+    if (!landmarks_path.empty()) {
+      for (const auto& [name, idx] : load_landmarks(landmarks_path, mediapipe::kNumVertices))
+        face.landmarks[name] = idx;
+    }
+    return face;
+  }
+  if (landmarks_path.empty()) {
+    throw file_error(path, "has " + std::to_string(mesh.num_vertices()) + " vertices and " +
+                               std::to_string(mesh.num_triangles()) +
+                               " triangles, not MediaPipe topology: give a landmark file "
+                               "(--landmarks FILE, JSON names to vertex indices)");
+  }
+  face.source = path;
+  face.skin = std::move(mesh);
+  face.landmark_vertices = face.skin.num_vertices();
+  face.landmarks = load_landmarks(landmarks_path, face.skin.num_vertices());
+  face.lip.assign(face.skin.num_vertices(), LipPart::None);
+  return face;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Subdivision
+
+namespace {
+
+struct EdgeInfo {
+  int a, b;
+  int opp[2] = {-1, -1};  // vertex opposite the edge in each adjacent triangle
+  int tri[2] = {-1, -1};
+};
+
+Face subdivide_once(const Face& in, SubdivisionScheme scheme) {
+  const auto& P = in.skin.positions;
+  const int n = in.skin.num_vertices();
+  const Topology topo = build_topology(in.skin.triangles, n, in.source);
+  std::map<Edge, int> edge_id;
+  for (int e = 0; e < static_cast<int>(topo.edges.size()); ++e) edge_id[topo.edges[e]] = e;
+  std::vector<EdgeInfo> info(topo.edges.size());
+  for (int e = 0; e < static_cast<int>(topo.edges.size()); ++e) {
+    info[e].a = topo.edges[e].first;
+    info[e].b = topo.edges[e].second;
+  }
+  for (int t = 0; t < in.skin.num_triangles(); ++t) {
+    const Tri& tri = in.skin.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      const int e = edge_id.at(std::minmax(tri[k], tri[(k + 1) % 3]));
+      const int slot = info[e].tri[0] == -1 ? 0 : 1;
+      info[e].tri[slot] = t;
+      info[e].opp[slot] = tri[(k + 2) % 3];
+    }
+  }
+  // Boundary neighbours along each loop (prev, next).
+  std::vector<std::array<int, 2>> bnb(n, {-1, -1});
+  for (const auto& loop : topo.boundary_loops) {
+    const std::size_t L = loop.size();
+    for (std::size_t i = 0; i < L; ++i) {
+      bnb[loop[i]] = {loop[(i + L - 1) % L], loop[(i + 1) % L]};
+    }
+  }
+  auto edge_boundary = [&](int e) { return info[e].tri[1] == -1; };
+  // Vertex opposite to edge (x, y) across from triangle `t`, -1 if boundary.
+  auto across = [&](int x, int y, int t) {
+    const int e = edge_id.at(std::minmax(x, y));
+    if (edge_boundary(e)) return -1;
+    return info[e].tri[0] == t ? info[e].opp[1] : info[e].opp[0];
+  };
+
+  Face out;
+  out.source = in.source;
+  out.mediapipe_topology = in.mediapipe_topology;
+  out.landmark_vertices = in.landmark_vertices;
+  out.landmarks = in.landmarks;
+  out.subdivision_level = in.subdivision_level + 1;
+  const int ne = static_cast<int>(topo.edges.size());
+  out.skin.positions.resize(n + ne);
+  if (!in.skin.uv.empty()) out.skin.uv.resize(n + ne);
+
+  // Old vertices.
+  for (int v = 0; v < n; ++v) {
+    if (scheme == SubdivisionScheme::Butterfly || topo.vertex_tris[v].empty()) {
+      out.skin.positions[v] = P[v];
+    } else if (topo.on_boundary[v]) {
+      out.skin.positions[v] = 0.75 * P[v] + 0.125 * (P[bnb[v][0]] + P[bnb[v][1]]);
+    } else {
+      const auto& nb = topo.neighbours[v];
+      const double k = static_cast<double>(nb.size());
+      const double c = 0.375 + 0.25 * std::cos(2.0 * std::numbers::pi / k);
+      const double beta = (0.625 - c * c) / k;
+      Vec3 sum = Vec3::Zero();
+      for (int w : nb) sum += P[w];
+      out.skin.positions[v] = (1.0 - k * beta) * P[v] + beta * sum;
+    }
+    if (!in.skin.uv.empty()) out.skin.uv[v] = in.skin.uv[v];
+  }
+  // Edge vertices.
+  for (int e = 0; e < ne; ++e) {
+    const EdgeInfo& E = info[e];
+    const int idx = n + e;
+    Vec3 p;
+    if (edge_boundary(e)) {
+      // Boundary: orient (a, b) along the loop, then 4-point rule (Butterfly) or midpoint (Loop).
+      int a = E.a, b = E.b;
+      if (bnb[a][1] != b) std::swap(a, b);
+      // The 4-point rule only where the boundary turns gently at both ends (not across the
+      // cusps at the corners of the mouth slit).
+      auto gentle = [&](int prev, int x, int y) {
+        return (P[x] - P[prev]).dot(P[y] - P[x]) > 0;
+      };
+      if (scheme == SubdivisionScheme::Butterfly && bnb[a][0] != -1 && bnb[b][1] != -1 &&
+          bnb[a][0] != b && bnb[b][1] != a && gentle(bnb[a][0], a, b) &&
+          gentle(a, b, bnb[b][1])) {
+        p = 0.5625 * (P[a] + P[b]) - 0.0625 * (P[bnb[a][0]] + P[bnb[b][1]]);
+      } else {
+        p = 0.5 * (P[a] + P[b]);
+      }
+    } else {
+      const int a = E.a, b = E.b, c = E.opp[0], d = E.opp[1];
+      const Vec3 loop = 0.375 * (P[a] + P[b]) + 0.125 * (P[c] + P[d]);
+      if (scheme == SubdivisionScheme::Butterfly) {
+        const int w1 = across(a, c, E.tri[0]);
+        const int w2 = across(b, c, E.tri[0]);
+        const int w3 = across(a, d, E.tri[1]);
+        const int w4 = across(b, d, E.tri[1]);
+        if (w1 >= 0 && w2 >= 0 && w3 >= 0 && w4 >= 0) {
+          p = 0.5 * (P[a] + P[b]) + 0.125 * (P[c] + P[d]) -
+              0.0625 * ((P[w1] + P[w2]) + (P[w3] + P[w4]));
+        } else {
+          p = loop;
+        }
+      } else {
+        p = loop;
+      }
+    }
+    out.skin.positions[idx] = p;
+    if (!in.skin.uv.empty()) out.skin.uv[idx] = 0.5 * (in.skin.uv[E.a] + in.skin.uv[E.b]);
+  }
+  // Triangles.
+  out.skin.triangles.reserve(4 * in.skin.triangles.size());
+  for (const Tri& t : in.skin.triangles) {
+    const int ab = n + edge_id.at(std::minmax(t[0], t[1]));
+    const int bc = n + edge_id.at(std::minmax(t[1], t[2]));
+    const int ca = n + edge_id.at(std::minmax(t[2], t[0]));
+    out.skin.triangles.push_back({t[0], ab, ca});
+    out.skin.triangles.push_back({t[1], bc, ab});
+    out.skin.triangles.push_back({t[2], ca, bc});
+    out.skin.triangles.push_back({ab, bc, ca});
+  }
+  // Lip parts: a new vertex is inside the lip region iff both ends of its edge are.
+  if (!in.lip.empty()) {
+    out.lip.resize(n + ne, LipPart::None);
+    for (int v = 0; v < n; ++v) out.lip[v] = in.lip[v];
+    for (int e = 0; e < ne; ++e) {
+      const LipPart pa = in.lip[info[e].a], pb = in.lip[info[e].b];
+      LipPart q = LipPart::None;
+      if (pa != LipPart::None && pb != LipPart::None) {
+        if (pa == pb) {
+          q = pa;
+        } else if (pa == LipPart::Corner) {
+          q = pb;
+        } else if (pb == LipPart::Corner) {
+          q = pa;
+        } else {
+          q = LipPart::Corner;
+        }
+      }
+      out.lip[n + e] = q;
+    }
+  }
+  // Seam pairs: old pairs stay; the midpoints of twin seam edges pair up.
+  if (!in.seam_pairs.empty()) {
+    std::vector<int> twin(n, -1);
+    for (const auto& [u, l] : in.seam_pairs) {
+      twin[u] = l;
+      twin[l] = u;
+    }
+    out.seam_pairs = in.seam_pairs;
+    for (int e = 0; e < ne; ++e) {
+      if (!edge_boundary(e)) continue;
+      const int a = info[e].a, b = info[e].b;
+      const int ta = twin[a] >= 0 ? twin[a] : a;
+      const int tb = twin[b] >= 0 ? twin[b] : b;
+      if (twin[a] < 0 && twin[b] < 0) continue;  // not a seam edge
+      const auto it = edge_id.find(std::minmax(ta, tb));
+      if (it == edge_id.end() || it->second == e) continue;
+      // Count each twin pair once: from the upper side (the side holding the first copy).
+      bool a_upper = false;
+      for (const auto& [u, l] : in.seam_pairs) {
+        if (u == a || u == b) a_upper = true;
+        (void)l;
+      }
+      if (a_upper) out.seam_pairs.emplace_back(n + e, n + it->second);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+Face subdivide(const Face& face, int levels, SubdivisionScheme scheme) {
+  if (levels < 0 || levels > 4) {
+    throw Error("subdivision level " + std::to_string(levels) + " out of range [0, 4]");
+  }
+  Face f = face;
+  for (int i = 0; i < levels; ++i) f = subdivide_once(f, scheme);
+  return f;
+}
+
+}  // namespace sabiom
