@@ -46,6 +46,7 @@ target_compile_definitions(sabiom PRIVATE SABIOM_DATA_DIR="${CMAKE_INSTALL_FULL_
   SABIOM_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 target_link_libraries(sabiom PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json
   $<BUILD_INTERFACE:sabiom_cholmod> OpenMP::OpenMP_CXX)
+target_include_directories(sabiom PRIVATE ${CHOLMOD_INCLUDE_DIR})
 if(NOT BUILD_SHARED_LIBS)
   # Static consumers of the installed package need CHOLMOD and OpenMP too.
   target_link_libraries(sabiom INTERFACE $<INSTALL_INTERFACE:${CHOLMOD_LIBRARY};${SUITESPARSE_CONFIG_LIBRARY}>)

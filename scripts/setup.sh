@@ -20,12 +20,14 @@ FACE_DIR="$CACHE/npm/node_modules/$FACE_PKG"
 
 log() { printf '[setup] %s\n' "$*"; }
 
-PACKAGES=(build-essential cmake ninja-build pkg-config git ca-certificates nodejs npm
+PACKAGES=(build-essential cmake ninja-build pkg-config git ca-certificates
   libeigen3-dev libsuitesparse-dev libcli11-dev nlohmann-json3-dev libtinygltf-dev
   libgtest-dev libgmock-dev libbenchmark-dev clang-format)
 
 install_packages() {
   local missing=()
+  # npm fetches the face asset; machines with their own Node.js keep it, others get Debian's.
+  command -v npm >/dev/null 2>&1 || missing+=(nodejs npm)
   for p in "${PACKAGES[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done

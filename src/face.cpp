@@ -1,16 +1,15 @@
-#include <sabiom/error.hpp>
-#include <sabiom/face.hpp>
-#include <sabiom/mediapipe.hpp>
-#include <sabiom/mesh_io.hpp>
-
 #include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <map>
 #include <numbers>
-#include <limits>
 #include <queue>
+#include <sabiom/error.hpp>
+#include <sabiom/face.hpp>
+#include <sabiom/mediapipe.hpp>
+#include <sabiom/mesh_io.hpp>
 #include <set>
 
 namespace sabiom {
@@ -376,12 +375,9 @@ Face subdivide_once(const Face& in, SubdivisionScheme scheme) {
       if (bnb[a][1] != b) std::swap(a, b);
       // The 4-point rule only where the boundary turns gently at both ends (not across the
       // cusps at the corners of the mouth slit).
-      auto gentle = [&](int prev, int x, int y) {
-        return (P[x] - P[prev]).dot(P[y] - P[x]) > 0;
-      };
+      auto gentle = [&](int prev, int x, int y) { return (P[x] - P[prev]).dot(P[y] - P[x]) > 0; };
       if (scheme == SubdivisionScheme::Butterfly && bnb[a][0] != -1 && bnb[b][1] != -1 &&
-          bnb[a][0] != b && bnb[b][1] != a && gentle(bnb[a][0], a, b) &&
-          gentle(a, b, bnb[b][1])) {
+          bnb[a][0] != b && bnb[b][1] != a && gentle(bnb[a][0], a, b) && gentle(a, b, bnb[b][1])) {
         p = 0.5625 * (P[a] + P[b]) - 0.0625 * (P[bnb[a][0]] + P[bnb[b][1]]);
       } else {
         p = 0.5 * (P[a] + P[b]);

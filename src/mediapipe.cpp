@@ -1,12 +1,11 @@
-#include <sabiom/error.hpp>
-#include <sabiom/mediapipe.hpp>
-#include <sabiom/protobuf.hpp>
-
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <sabiom/error.hpp>
+#include <sabiom/mediapipe.hpp>
+#include <sabiom/protobuf.hpp>
 #include <sstream>
 #include <vector>
 
@@ -95,8 +94,8 @@ void parse_mesh3d(std::span<const std::uint8_t> bytes, const std::string& what, 
       const std::uint32_t idx = ib[3 * t + k];
       if (idx >= nv) {
         throw file_error(what, "index_buffer entry " + std::to_string(3 * t + k) + " = " +
-                                   std::to_string(idx) + " out of range [0, " +
-                                   std::to_string(nv) + ")");
+                                   std::to_string(idx) + " out of range [0, " + std::to_string(nv) +
+                                   ")");
       }
       mesh.triangles[t][k] = static_cast<int>(idx);
     }
@@ -141,7 +140,8 @@ TriMesh load_canonical_mesh(const std::string& package_dir) {
   if (!fs::exists(loader)) throw file_error(loader.string(), "missing" + hint);
   if (!fs::exists(data)) throw file_error(data.string(), "missing" + hint);
   const std::string js = read_text(loader);
-  // {"filename": "/third_party/.../geometry_pipeline_metadata_landmarks.binarypb", "start": N, "end": M}
+  // {"filename": "/third_party/.../geometry_pipeline_metadata_landmarks.binarypb", "start": N,
+  // "end": M}
   const std::regex re(std::string("\"filename\"\\s*:\\s*\"") + kMetadataFile +
                       "\"\\s*,\\s*\"start\"\\s*:\\s*([0-9]+)\\s*,\\s*\"end\"\\s*:\\s*([0-9]+)");
   std::smatch m;
@@ -153,10 +153,11 @@ TriMesh load_canonical_mesh(const std::string& package_dir) {
   const unsigned long long end = std::stoull(m[2].str());
   const auto size = fs::file_size(data);
   if (end <= start || end > size) {
-    throw file_error(data.string(), "byte range " + std::to_string(start) + "-" +
-                                        std::to_string(end) + " of the canonical mesh lies outside "
-                                        "the file (" + std::to_string(size) +
-                                        " bytes): truncated or wrong version" + hint);
+    throw file_error(data.string(),
+                     "byte range " + std::to_string(start) + "-" + std::to_string(end) +
+                         " of the canonical mesh lies outside "
+                         "the file (" +
+                         std::to_string(size) + " bytes): truncated or wrong version" + hint);
   }
   std::ifstream in(data, std::ios::binary);
   if (!in) throw file_error(data.string(), "cannot open file");

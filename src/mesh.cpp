@@ -1,9 +1,8 @@
-#include <sabiom/error.hpp>
-#include <sabiom/mesh.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <sabiom/error.hpp>
+#include <sabiom/mesh.hpp>
 #include <sstream>
 
 namespace sabiom {
@@ -106,8 +105,8 @@ Topology build_topology(const std::vector<Tri>& triangles, int num_vertices,
     if (ntri == 0) continue;  // isolated vertices are allowed (reported by callers if needed)
     const auto expected = topo.on_boundary[v] ? ntri + 1 : ntri;
     if (nedge != expected) {
-      throw file_error(what, "vertex " + std::to_string(v) +
-                                 " has a non-manifold neighbourhood (several fans)");
+      throw file_error(
+          what, "vertex " + std::to_string(v) + " has a non-manifold neighbourhood (several fans)");
     }
   }
   return topo;

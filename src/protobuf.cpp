@@ -1,7 +1,6 @@
+#include <cstring>
 #include <sabiom/error.hpp>
 #include <sabiom/protobuf.hpp>
-
-#include <cstring>
 
 namespace sabiom::protobuf {
 
@@ -31,8 +30,8 @@ std::uint64_t Reader::varint() {
     result |= static_cast<std::uint64_t>(b & 0x7f) << shift;
     if ((b & 0x80) == 0) return result;
   }
-  throw file_error(what_, "malformed protobuf varint (over 10 bytes) at byte " +
-                              std::to_string(pos_));
+  throw file_error(what_,
+                   "malformed protobuf varint (over 10 bytes) at byte " + std::to_string(pos_));
 }
 
 bool Reader::next(Field& out) {
@@ -50,10 +49,9 @@ bool Reader::next(Field& out) {
   out.value = 0;
   auto need = [&](std::uint64_t n) {
     if (n > data_.size() - pos_) {
-      throw file_error(what_, "truncated protobuf field " + std::to_string(number) +
-                                  " at byte " + std::to_string(start) + ": needs " +
-                                  std::to_string(n) + " bytes, " +
-                                  std::to_string(data_.size() - pos_) + " left");
+      throw file_error(what_, "truncated protobuf field " + std::to_string(number) + " at byte " +
+                                  std::to_string(start) + ": needs " + std::to_string(n) +
+                                  " bytes, " + std::to_string(data_.size() - pos_) + " left");
     }
   };
   switch (type) {

@@ -1,12 +1,11 @@
-#include <sabiom/error.hpp>
-#include <sabiom/tissue.hpp>
-
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cmath>
 #include <limits>
 #include <map>
+#include <sabiom/error.hpp>
+#include <sabiom/tissue.hpp>
 #include <sstream>
 #include <unordered_map>
 
@@ -14,14 +13,22 @@ namespace sabiom {
 
 const char* to_string(SpringKind kind) {
   switch (kind) {
-    case SpringKind::SkinEdge: return "skin_edge";
-    case SpringKind::FasciaEdge: return "fascia_edge";
-    case SpringKind::BoneEdge: return "bone_edge";
-    case SpringKind::FatVertical: return "fat_vertical";
-    case SpringKind::FatDiagonal: return "fat_diagonal";
-    case SpringKind::MuscleVertical: return "muscle_vertical";
-    case SpringKind::MuscleDiagonal: return "muscle_diagonal";
-    case SpringKind::Count: break;
+    case SpringKind::SkinEdge:
+      return "skin_edge";
+    case SpringKind::FasciaEdge:
+      return "fascia_edge";
+    case SpringKind::BoneEdge:
+      return "bone_edge";
+    case SpringKind::FatVertical:
+      return "fat_vertical";
+    case SpringKind::FatDiagonal:
+      return "fat_diagonal";
+    case SpringKind::MuscleVertical:
+      return "muscle_vertical";
+    case SpringKind::MuscleDiagonal:
+      return "muscle_diagonal";
+    case SpringKind::Count:
+      break;
   }
   return "?";
 }
@@ -29,10 +36,10 @@ const char* to_string(SpringKind kind) {
 std::vector<DepthTarget> default_depth_targets() {
   // docs/MODEL.md section 2: Rhine 1983, FSI 2018. Midpoints of the published ranges.
   return {
-      {"forehead", 4.25e-3},      {"glabella", 4.25e-3},      {"nasion", 6.5e-3},
-      {"rhinion", 2.75e-3},       {"subnasale", 15.6e-3},     {"mid_philtrum", 11e-3},
+      {"forehead", 4.25e-3},       {"glabella", 4.25e-3},       {"nasion", 6.5e-3},
+      {"rhinion", 2.75e-3},        {"subnasale", 15.6e-3},      {"mid_philtrum", 11e-3},
       {"labrale_superius", 11e-3}, {"labrale_inferius", 12e-3}, {"pogonion", 12e-3},
-      {"cheek_right", 17.5e-3},   {"cheek_left", 17.5e-3},    {"cheekbone_right", 7e-3},
+      {"cheek_right", 17.5e-3},    {"cheek_left", 17.5e-3},     {"cheekbone_right", 7e-3},
       {"cheekbone_left", 7e-3},
   };
 }
@@ -130,7 +137,8 @@ std::array<std::array<int, 4>, 3> prism_split(const Tri& tri) {
                                              {s[2], s[0] + 3, s[1] + 3, s[2] + 3}}};
   // With the top wound like the skin (normal away from the bone) the tet (a b c a') is
   // negative; the sort's parity tells whether (A B C) keeps that winding.
-  const bool even = (s[0] == 0 && s[1] == 1) || (s[0] == 1 && s[1] == 2) || (s[0] == 2 && s[1] == 0);
+  const bool even =
+      (s[0] == 0 && s[1] == 1) || (s[0] == 1 && s[1] == 2) || (s[0] == 2 && s[1] == 0);
   if (even) {
     for (auto& tet : tets) std::swap(tet[0], tet[1]);
   }
@@ -152,7 +160,8 @@ std::vector<Vec3> most_normal_directions(const std::vector<Vec3>& S, const std::
                                          std::vector<double>& best_cos) {
   const int n = static_cast<int>(S.size());
   std::vector<Vec3> tri_n(T.size());
-  for (std::size_t t = 0; t < T.size(); ++t) tri_n[t] = triangle_normal(S[T[t][0]], S[T[t][1]], S[T[t][2]]);
+  for (std::size_t t = 0; t < T.size(); ++t)
+    tri_n[t] = triangle_normal(S[T[t][0]], S[T[t][1]], S[T[t][2]]);
   std::vector<Vec3> Nb(n);
   best_cos.assign(n, 1.0);
   for (int i = 0; i < n; ++i) {
@@ -251,10 +260,13 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
     tri_n[t] = triangle_normal(S[tri[0]], S[tri[1]], S[tri[2]]);
   }
   std::vector<double> best_cos;
-  const std::vector<Vec3> Nb = most_normal_directions(S, tissue.triangles, tissue.topology, Nv, best_cos);
+  const std::vector<Vec3> Nb =
+      most_normal_directions(S, tissue.triangles, tissue.topology, Nv, best_cos);
   constexpr double kMinCos = 0.3;
   std::vector<double> blend(n, 0.0);
-  auto direction = [&](int i, double w) { return Vec3(((1 - w) * Ns[i] + w * Nb[i]).normalized()); };
+  auto direction = [&](int i, double w) {
+    return Vec3(((1 - w) * Ns[i] + w * Nb[i]).normalized());
+  };
   for (int i = 0; i < n; ++i) {
     const double target = std::min(kMinCos, 0.7 * best_cos[i]);
     for (int step = 0; step <= 20; ++step) {
@@ -271,7 +283,8 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
     for (int i = 0; i < n; ++i) {
       double sum = blend[i];
       for (int j : tissue.topology.neighbours[i]) sum += blend[j];
-      next[i] = std::max(blend[i], sum / static_cast<double>(tissue.topology.neighbours[i].size() + 1));
+      next[i] =
+          std::max(blend[i], sum / static_cast<double>(tissue.topology.neighbours[i].size() + 1));
     }
     blend = next;
   }
@@ -311,8 +324,8 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
       }
       // Both layers' tetrahedra must be positive.
       const double f = o.fat_fraction;
-      const std::array<Vec3, 6> fat_c = {S[t[0]], S[t[1]], S[t[2]], offset(f, t[0]),
-                                         offset(f, t[1]), offset(f, t[2])};
+      const std::array<Vec3, 6> fat_c = {S[t[0]],         S[t[1]],         S[t[2]],
+                                         offset(f, t[0]), offset(f, t[1]), offset(f, t[2])};
       const std::array<Vec3, 6> mus_c = {offset(f, t[0]), offset(f, t[1]), offset(f, t[2]),
                                          offset(1, t[0]), offset(1, t[1]), offset(1, t[2])};
       fold = fold || !(min_tet_volume(fat_c, t) > 0) || !(min_tet_volume(mus_c, t) > 0);
@@ -326,8 +339,10 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
       std::string where;
       for (int i = 0; i < n && where.size() < 80; ++i)
         if (bad[i]) where += " " + std::to_string(i);
-      throw file_error(face.source, "cannot build fold-free tissue surfaces (the face is too "
-                                    "sharply curved for its tissue depth) near vertices" + where);
+      throw file_error(face.source,
+                       "cannot build fold-free tissue surfaces (the face is too "
+                       "sharply curved for its tissue depth) near vertices" +
+                           where);
     }
     for (int i = 0; i < n; ++i) {
       if (bad[i]) {
@@ -389,11 +404,14 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
       for (int i = 0; i < n; ++i)
         if (bad[i])
           fprintf(stderr, "iter %d bad %d depth %.2f mm lip %d\n", iter, i,
-                  (S[i] - B[i]).norm() * 1e3, tissue.face.lip.empty() ? -1 : (int)tissue.face.lip[i]);
+                  (S[i] - B[i]).norm() * 1e3,
+                  tissue.face.lip.empty() ? -1 : (int)tissue.face.lip[i]);
     }
     if (iter == 200) {
-      throw file_error(face.source, "cannot build fold-free tissue surfaces at subdivision "
-                                    "level " + std::to_string(o.subdivision_level));
+      throw file_error(face.source,
+                       "cannot build fold-free tissue surfaces at subdivision "
+                       "level " +
+                           std::to_string(o.subdivision_level));
     }
     std::vector<Vec3> off(n);
     for (int i = 0; i < n; ++i) off[i] = S[i] - B[i];
@@ -422,7 +440,7 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
 
   // --- Prisms, tets, masses and spring volume shares.
   tissue.mass.assign(3 * n, 0.0);
-  std::map<std::pair<int, int>, double> share;   // node pair -> volume share x modulus
+  std::map<std::pair<int, int>, double> share;       // node pair -> volume share x modulus
   const double kappa3 = 8.0 / (3.0 * o.edge_share);  // in-plane calibration (see docs/MODEL.md)
   auto add_share = [&](int a, int b, double v) { share[std::minmax(a, b)] += v; };
   for (int layer = 0; layer < 2; ++layer) {
@@ -492,8 +510,9 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
     const int si = sp.i / n, sj = sp.j / n, vi = sp.i % n, vj = sp.j % n;
     double c = kappa3 * ev / (sp.rest_length * sp.rest_length);
     if (si == sj) {
-      sp.kind = si == 0 ? SpringKind::SkinEdge : si == 1 ? SpringKind::FasciaEdge
-                                                         : SpringKind::BoneEdge;
+      sp.kind = si == 0   ? SpringKind::SkinEdge
+                : si == 1 ? SpringKind::FasciaEdge
+                          : SpringKind::BoneEdge;
       if (si == 0) {
         auto it = membrane.find(std::minmax(vi, vj));
         if (it != membrane.end()) c += (8.0 / 3.0) * it->second / (sp.rest_length * sp.rest_length);

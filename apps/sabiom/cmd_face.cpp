@@ -1,15 +1,14 @@
 // `sabiom info` and `sabiom tissue`: the face and its layered tissue.
-#include "commands.hpp"
-
-#include <sabiom/error.hpp>
-#include <sabiom/face.hpp>
-#include <sabiom/mesh_io.hpp>
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <sabiom/error.hpp>
+#include <sabiom/face.hpp>
+#include <sabiom/mesh_io.hpp>
+
+#include "commands.hpp"
 
 namespace sabiom::cli {
 
@@ -50,13 +49,17 @@ nlohmann::json summary_json(const Tissue& t) {
       {"seam_pairs", s.seam_pairs},
       {"skin_triangles", s.skin_triangles},
       {"nodes", s.nodes},
-      {"nodes_per_surface", {{"skin", s.nodes_per_surface[0]}, {"fascia", s.nodes_per_surface[1]},
-                             {"bone", s.nodes_per_surface[2]}}},
+      {"nodes_per_surface",
+       {{"skin", s.nodes_per_surface[0]},
+        {"fascia", s.nodes_per_surface[1]},
+        {"bone", s.nodes_per_surface[2]}}},
       {"free_nodes", s.free_nodes},
       {"fixed_nodes", s.fixed_nodes},
       {"springs", springs},
-      {"prisms", {{"fat", s.fat_prisms}, {"muscle", s.muscle_prisms},
-                  {"total", s.fat_prisms + s.muscle_prisms}}},
+      {"prisms",
+       {{"fat", s.fat_prisms},
+        {"muscle", s.muscle_prisms},
+        {"total", s.fat_prisms + s.muscle_prisms}}},
       {"mass_kg", s.mass_kg},
       {"free_mass_kg", s.free_mass_kg},
       {"fat_volume_m3", s.fat_volume_m3},
@@ -74,8 +77,8 @@ void print_summary(const Tissue& t) {
   std::printf("skin            %d vertices (%d landmark vertices, %d seam pairs), %d triangles\n",
               s.skin_vertices, s.landmark_vertices, s.seam_pairs, s.skin_triangles);
   std::printf("nodes           %d (skin %d, fascia %d, bone %d): %d free, %d fixed\n", s.nodes,
-              s.nodes_per_surface[0], s.nodes_per_surface[1], s.nodes_per_surface[2],
-              s.free_nodes, s.fixed_nodes);
+              s.nodes_per_surface[0], s.nodes_per_surface[1], s.nodes_per_surface[2], s.free_nodes,
+              s.fixed_nodes);
   std::printf("springs         %d:", s.springs);
   for (int k = 0; k < static_cast<int>(SpringKind::Count); ++k) {
     std::printf(" %s %d", to_string(static_cast<SpringKind>(k)), s.springs_by_kind[k]);

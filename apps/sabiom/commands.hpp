@@ -1,10 +1,9 @@
 // The `sabiom` command line: each subcommand registers itself on the CLI11 app.
 #pragma once
 
-#include <sabiom/tissue.hpp>
-
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <sabiom/tissue.hpp>
 #include <string>
 
 namespace sabiom::cli {

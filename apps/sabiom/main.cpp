@@ -1,14 +1,14 @@
 // sabiom: biomechanical facial animation from the command line.
-#include "commands.hpp"
-
-#include <sabiom/error.hpp>
-
 #include <cstdio>
 #include <exception>
 #include <iostream>
+#include <sabiom/error.hpp>
+
+#include "commands.hpp"
 
 int main(int argc, char** argv) {
-  CLI::App app{"SABiom: biomechanical facial animation (skin, fascia and bone, driven by lip muscles)"};
+  CLI::App app{
+      "SABiom: biomechanical facial animation (skin, fascia and bone, driven by lip muscles)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "sabiom 0.1.0");
   std::function<int()> run;

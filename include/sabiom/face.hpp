@@ -2,10 +2,9 @@
 // canonical mesh with the lips cut apart; users can bring their own surface.
 #pragma once
 
-#include <sabiom/mesh.hpp>
-
 #include <cstdint>
 #include <map>
+#include <sabiom/mesh.hpp>
 #include <string>
 #include <utility>
 #include <vector>

@@ -4,7 +4,6 @@
 #pragma once
 
 #include <sabiom/types.hpp>
-
 #include <string>
 #include <utility>
 #include <vector>
@@ -26,12 +25,12 @@ using Edge = std::pair<int, int>;
 
 // Connectivity derived from a triangle list.
 struct Topology {
-  std::vector<Edge> edges;                    // sorted, unique
-  std::vector<std::vector<int>> neighbours;   // per vertex, sorted vertex neighbours
-  std::vector<std::vector<int>> vertex_tris;  // per vertex, incident triangles
-  std::vector<int> edge_tri_count;            // per edge, how many triangles use it
+  std::vector<Edge> edges;                       // sorted, unique
+  std::vector<std::vector<int>> neighbours;      // per vertex, sorted vertex neighbours
+  std::vector<std::vector<int>> vertex_tris;     // per vertex, incident triangles
+  std::vector<int> edge_tri_count;               // per edge, how many triangles use it
   std::vector<std::vector<int>> boundary_loops;  // ordered vertex loops along boundary edges
-  std::vector<bool> on_boundary;              // per vertex
+  std::vector<bool> on_boundary;                 // per vertex
 };
 
 // Builds the topology. Throws sabiom::Error (naming `what`) if the mesh is not an oriented

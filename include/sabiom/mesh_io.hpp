@@ -1,9 +1,8 @@
 // Reading and writing triangle meshes: OBJ, PLY (ASCII and binary little endian), glTF / GLB.
 #pragma once
 
-#include <sabiom/mesh.hpp>
-
 #include <map>
+#include <sabiom/mesh.hpp>
 #include <string>
 
 namespace sabiom {

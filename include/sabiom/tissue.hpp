@@ -2,10 +2,9 @@
 // the fat layer (skin over fascia) and the muscle layer (fascia over bone), tied by springs.
 #pragma once
 
-#include <sabiom/face.hpp>
-
 #include <array>
 #include <cstdint>
+#include <sabiom/face.hpp>
 #include <string>
 #include <vector>
 
@@ -15,21 +14,21 @@ enum class Surface : std::uint8_t { Skin = 0, Fascia = 1, Bone = 2 };
 enum class Layer : std::uint8_t { Fat = 0, Muscle = 1 };
 
 enum class SpringKind : std::uint8_t {
-  SkinEdge = 0,       // edges of the skin surface
-  FasciaEdge,         // edges of the fascia surface
-  BoneEdge,           // edges of the bone surface
-  FatVertical,        // skin vertex to its fascia counterpart
-  FatDiagonal,        // skin vertex to the neighbours of its fascia counterpart, and back
-  MuscleVertical,     // fascia vertex to its bone counterpart
-  MuscleDiagonal,     // fascia vertex to the neighbours of its bone counterpart, and back
+  SkinEdge = 0,    // edges of the skin surface
+  FasciaEdge,      // edges of the fascia surface
+  BoneEdge,        // edges of the bone surface
+  FatVertical,     // skin vertex to its fascia counterpart
+  FatDiagonal,     // skin vertex to the neighbours of its fascia counterpart, and back
+  MuscleVertical,  // fascia vertex to its bone counterpart
+  MuscleDiagonal,  // fascia vertex to the neighbours of its bone counterpart, and back
   Count
 };
 [[nodiscard]] const char* to_string(SpringKind kind);
 
 struct Spring {
-  int i = 0, j = 0;          // node indices
-  double rest_length = 0;    // m
-  double stiffness = 0;      // N/m
+  int i = 0, j = 0;        // node indices
+  double rest_length = 0;  // m
+  double stiffness = 0;    // N/m
   SpringKind kind = SpringKind::SkinEdge;
 };
 
@@ -67,37 +66,36 @@ struct TissueOptions {
   double max_depth_curvature = 0.7;         // depth <= this / curvature of the offset field [-]
   // Shares of each prism's volume given to its springs (edges, verticals, diagonals).
   double edge_share = 0.5, vertical_share = 0.3, diagonal_share = 0.2;
-  bool hold_boundary = true;    // clamp all three surfaces on the face outline
-  bool free_lip_bone = true;    // the red lip has no bone: its deep nodes are free
+  bool hold_boundary = true;  // clamp all three surfaces on the face outline
+  bool free_lip_bone = true;  // the red lip has no bone: its deep nodes are free
   std::vector<DepthTarget> depth_targets = default_depth_targets();
 };
 
 struct Tissue {
-  Face face;                       // the skin surface, landmarks and lip seam
-  int n = 0;                       // vertices per surface; node = surface * n + vertex
-  std::vector<Tri> triangles;      // topology shared by the three surfaces
+  Face face;                   // the skin surface, landmarks and lip seam
+  int n = 0;                   // vertices per surface; node = surface * n + vertex
+  std::vector<Tri> triangles;  // topology shared by the three surfaces
   Topology topology;
-  std::vector<Vec3> rest;          // 3n rest positions [m]
-  std::vector<double> mass;        // 3n lumped masses [kg]
+  std::vector<Vec3> rest;           // 3n rest positions [m]
+  std::vector<double> mass;         // 3n lumped masses [kg]
   std::vector<std::uint8_t> fixed;  // 3n, 1 if the node is held in place
-  std::vector<double> depth;       // n, skin-to-bone depth [m]
-  std::vector<Vec3> bone_normal;   // n, outward unit normal of the bone surface at rest
+  std::vector<double> depth;        // n, skin-to-bone depth [m]
+  std::vector<Vec3> bone_normal;    // n, outward unit normal of the bone surface at rest
   std::vector<Spring> springs;
   std::vector<Prism> prisms;
   std::vector<int> outer_boundary;  // skin vertices of the face outline
   std::vector<int> depth_limited;   // vertices whose depth the fold limit reduced
   TissueOptions options;
 
-  [[nodiscard]] int node(Surface s, int vertex) const {
-    return static_cast<int>(s) * n + vertex;
-  }
+  [[nodiscard]] int node(Surface s, int vertex) const { return static_cast<int>(s) * n + vertex; }
   [[nodiscard]] int num_nodes() const { return 3 * n; }
   [[nodiscard]] TriMesh surface(Surface s, const std::vector<Vec3>* positions = nullptr) const;
 };
 
 // Builds the tissue over `face` (taken as the coarse level: the tissue offsets are made on it,
-// then the three surfaces are subdivided together `options.subdivision_level` times). Throws sabiom::Error on invalid options (naming the field and value) or
-// if the offset surfaces cannot be made fold-free.
+// then the three surfaces are subdivided together `options.subdivision_level` times). Throws
+// sabiom::Error on invalid options (naming the field and value) or if the offset surfaces cannot be
+// made fold-free.
 [[nodiscard]] Tissue build_tissue(const Face& face, const TissueOptions& options = {});
 
 // Signed volume of a tetrahedron (positive when (b-a, c-a, d-a) is right-handed).

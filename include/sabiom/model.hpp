@@ -1,0 +1,143 @@
+// The immutable simulation model (tissue, muscles, parameters) and the mutable state
+// (positions, velocities, muscle force states, time). See docs/MODEL.md, equations (1)-(6).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <sabiom/muscle_dynamics.hpp>
+#include <sabiom/tissue.hpp>
+#include <string>
+#include <vector>
+
+namespace sabiom {
+
+// A muscle as the engine sees it: a set of nodes, each receiving a share (weight, summing to 1)
+// of the muscle's force along a direction: toward `point` (linear muscles: the origin;
+// sphincters: the centre) when `toward_point`, else along the fixed unit `directions`.
+struct MuscleLoad {
+  std::string name;
+  std::vector<int> nodes;
+  std::vector<double> weights;   // [-], sum 1
+  std::vector<Vec3> directions;  // unit, when !toward_point
+  bool toward_point = false;
+  Vec3 point = Vec3::Zero();  // [m]
+  double tau_s = 0.026;       // force dynamics time constant (6) [s]
+};
+
+enum class Integrator {
+  SymplecticEuler,  // explicit reference (the paper's kind of method)
+  RK4,              // classic Runge-Kutta, explicit reference
+  BackwardEuler,    // implicit, Newton with a prefactored sparse Cholesky system
+  Static,           // static equilibrium for held muscle forces (the apex pose)
+};
+[[nodiscard]] const char* to_string(Integrator i);
+// Parses "symplectic-euler", "rk4", "backward-euler", "static"; throws sabiom::Error otherwise.
+[[nodiscard]] Integrator parse_integrator(const std::string& name);
+
+enum class SpringLaw {
+  Linear,    // g = c (l - l0), equation (2)
+  Biphasic,  // Terzopoulos & Waters 1990: stiffer beyond a strain threshold
+};
+
+enum class VolumeForm {
+  // q = (K/V0)(V - V0) dV/dp: the gradient of the energy 0.5 (K/V0)(V - V0)^2. Its normal part is
+  // the paper's n_i times the node's area share; conservative, with a symmetric Jacobian.
+  Gradient,
+  // q = k1 (V - V0) n_i with unit normals n_i, exactly as written in equation (3); not
+  // conservative (its Jacobian is not symmetric), so the implicit solver converges more slowly.
+  Paper,
+};
+
+// The matrix of the implicit integrator's Newton iterations.
+enum class SystemMatrix {
+  // The rest-shape matrix with isotropic spring blocks (as in projective dynamics), factorised
+  // once and reused for every iteration and step; a line search keeps each iteration a descent.
+  Constant,
+  // The tangent (Newton) matrix, refactorised when the reused one converges slowly.
+  Tangent,
+};
+
+struct DynamicsOptions {
+  Integrator integrator = Integrator::BackwardEuler;
+  double time_step_s = 1.0 / 60.0;  // [s]
+  SpringLaw spring_law = SpringLaw::Linear;
+  double biphasic_strain = 0.15;  // strain where the stiffness rises [-]
+  double biphasic_factor = 4.0;   // stiffness multiplier beyond it [-]
+  // Volume preservation (3): k1 = volume_modulus_pa * A / (3 V0) per prism, so that the force
+  // is a pressure times area share; k2 = shape_modulus_pa * V0^(1/3) / 6.
+  VolumeForm volume_form = VolumeForm::Gradient;
+  bool volume_fat = true;
+  bool volume_muscle = false;
+  double volume_modulus_pa = 250e3;  // ~ bulk modulus for E 15 kPa, nu 0.49 [Pa]
+  double shape_modulus_pa = 1e3;     // k2 term [Pa]
+  double restoration_per_kg = 40.0;  // k_h = this x nodal mass (5) [N/m/kg = 1/s^2]
+  double mass_damping_per_s = 30.0;  // gamma = this x mass (ArtiSynth 19-40) [1/s]
+  double stiffness_damping_s = 0.0;  // optional Rayleigh stiffness damping [s]
+  bool skull = true;                 // non-penetration (4)
+  bool lip_contact = true;           // seam pairs may part but not cross
+  double lip_contact_factor = 20.0;  // penalty / mean skin spring stiffness at the pair [-]
+  // Newton (backward Euler, static): stop when the largest residual force is below this [N]
+  SystemMatrix system_matrix = SystemMatrix::Constant;
+  double newton_tolerance_n = 1e-6;
+  double newton_step_tolerance_m = 1e-8;  // ...or when an update moves no node more [m]
+  int newton_max_iterations = 60;
+  // Blow-up detection.
+  double max_displacement_m = 0.05;   // from rest [m]
+  double max_kinetic_energy_j = 1.0;  // [J]
+  int threads = 0;                    // 0: OpenMP default
+};
+
+class Model {
+ public:
+  Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscles,
+        DynamicsOptions options = {});
+
+  [[nodiscard]] const Tissue& tissue() const { return *tissue_; }
+  [[nodiscard]] const std::vector<MuscleLoad>& muscles() const { return muscles_; }
+  [[nodiscard]] const DynamicsOptions& options() const { return options_; }
+  [[nodiscard]] int num_nodes() const { return tissue_->num_nodes(); }
+
+  // Derived, per prism and node (read by the force terms).
+  std::vector<double> k1, k2;           // per prism, volume terms (0 when off)
+  std::vector<double> k1_energy;        // per prism, volume_modulus / V0: the stiffness of
+                                        // the energy 0.5 (K/V0) (V-V0)^2 that k1 mimics
+  std::vector<Vec3> prism_rest_offset;  // 6 per prism: rest position minus rest centroid
+  std::vector<double> restoration;      // per node k_h [N/m]
+  std::vector<int> free_index;          // per node: index among free nodes, or -1
+  std::vector<int> free_nodes;          // free node ids
+  // Skull: per node, the bone point and outward normal below it (bone vertex of the same
+  // surface vertex); has_skull false for nodes without bone beneath (lips, bone nodes).
+  std::vector<std::uint8_t> has_skull;
+  // Lip contact: seam pair nodes and the direction from lower to upper lip.
+  std::vector<std::pair<int, int>> lip_pairs;
+  std::vector<Vec3> lip_normal;
+  std::vector<double> lip_stiffness;  // penalty stiffness per pair [N/m]
+  // Spring incidence (CSR): for node i, the springs touching it.
+  std::vector<int> incidence_start, incidence_spring;
+
+ private:
+  std::shared_ptr<const Tissue> tissue_;
+  std::vector<MuscleLoad> muscles_;
+  DynamicsOptions options_;
+};
+
+struct State {
+  Eigen::VectorXd x;                     // 3N positions [m]
+  Eigen::VectorXd v;                     // 3N velocities [m/s]
+  std::vector<MuscleForceState> muscle;  // per muscle
+  double time_s = 0;
+  std::int64_t step = 0;
+};
+[[nodiscard]] State rest_state(const Model& model);
+
+// Per-muscle input forces u [N] (the right-hand side of (6)).
+struct Controls {
+  std::vector<double> input_n;
+};
+
+// A hash of the state's bits (positions, velocities, muscle states, time): equal states give
+// equal hashes; used for determinism checks.
+[[nodiscard]] std::uint64_t state_hash(const State& s);
+
+}  // namespace sabiom

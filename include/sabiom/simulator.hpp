@@ -1,0 +1,74 @@
+// Time stepping: one `step` advances a State under Controls with the integrator chosen in the
+// model's options (one enum, one place). The Simulator holds the reusable work (the prefactored
+// system matrix of the implicit integrator) and the per-stage profile.
+#pragma once
+
+#include <memory>
+#include <sabiom/error.hpp>
+#include <sabiom/model.hpp>
+#include <string>
+
+namespace sabiom {
+
+// Numerical failure (NaN, infinity, runaway motion or energy). The state passed to step() is
+// left as it was before the failing step (the last good state).
+class SimulationError : public Error {
+ public:
+  SimulationError(const std::string& message, std::int64_t step, double time_s, int node)
+      : Error(message), step(step), time_s(time_s), node(node) {}
+  std::int64_t step;
+  double time_s;
+  int node;
+};
+
+// Seconds spent per stage since the last reset.
+struct StageProfile {
+  double forces_s = 0;         // force (and Jacobian) evaluation
+  double assembly_s = 0;       // building the sparse system matrix
+  double factorization_s = 0;  // sparse Cholesky factorisations
+  double solve_s = 0;          // back-substitutions
+  double constraints_s = 0;    // skull and lip projections, filters
+  double muscles_s = 0;        // muscle force dynamics (6)
+  double checks_s = 0;         // NaN and blow-up checks
+  std::int64_t steps = 0;
+  std::int64_t newton_iterations = 0;
+  std::int64_t factorizations = 0;
+};
+
+struct StepStats {
+  int iterations = 0;  // Newton (or chord) iterations
+  int factorizations = 0;
+  double residual_n = 0;  // final largest residual force [N]
+  int constrained = 0;    // nodes moved by projections in the last iteration
+  bool converged = true;
+};
+
+class Simulator {
+ public:
+  explicit Simulator(std::shared_ptr<const Model> model);
+  ~Simulator();
+  Simulator(const Simulator&) = delete;
+  Simulator& operator=(const Simulator&) = delete;
+
+  [[nodiscard]] const Model& model() const { return *model_; }
+
+  // Advances `state` by one time step under `controls`. Throws SimulationError (state
+  // unchanged) on numerical failure, sabiom::Error on bad controls.
+  StepStats step(State& state, const Controls& controls);
+
+  // Static equilibrium for the muscle inputs held (their force states set to the inputs).
+  StepStats solve_static(State& state, const Controls& controls);
+
+  [[nodiscard]] const StageProfile& profile() const { return profile_; }
+  void reset_profile() { profile_ = {}; }
+
+ private:
+  StepStats minimize(const State& state, State& next, const std::vector<double>& muscle_force_n,
+                     double h, bool inertia);
+  struct Impl;
+  std::shared_ptr<const Model> model_;
+  std::unique_ptr<Impl> impl_;
+  StageProfile profile_;
+};
+
+}  // namespace sabiom

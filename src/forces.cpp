@@ -1,0 +1,385 @@
+#include <cmath>
+#include <sabiom/forces.hpp>
+
+namespace sabiom {
+
+namespace {
+
+inline Vec3 node(const Eigen::VectorXd& x, int i) { return x.segment<3>(3 * i); }
+
+inline Mat3 skew(const Vec3& u) {
+  Mat3 s;
+  s << 0, -u.z(), u.y(), u.z(), 0, -u.x(), -u.y(), u.x(), 0;
+  return s;
+}
+
+void add_block(Triplets& t, int i, int j, const Mat3& b) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) t.emplace_back(3 * i + r, 3 * j + c, b(r, c));
+}
+
+struct SpringEval {
+  double tension;  // T [N], positive when stretched
+  double slope;    // dT/dl [N/m]
+  double energy;   // [J]
+};
+
+inline SpringEval spring_law(const DynamicsOptions& o, const Spring& s, double l) {
+  const double c = s.stiffness, l0 = s.rest_length;
+  const double ext = l - l0;
+  if (o.spring_law == SpringLaw::Biphasic) {
+    const double ec = o.biphasic_strain * l0;
+    if (ext > ec) {
+      const double cf = c * o.biphasic_factor;
+      const double beyond = ext - ec;
+      return {c * ec + cf * beyond, cf,
+              0.5 * c * ec * ec + c * ec * beyond + 0.5 * cf * beyond * beyond};
+    }
+  }
+  return {c * ext, c, 0.5 * c * ext * ext};
+}
+
+}  // namespace
+
+void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  const auto& springs = m.tissue().springs;
+  const int S = static_cast<int>(springs.size());
+  const DynamicsOptions& o = m.options();
+  // Per-spring force on its first node, evaluated in parallel, then gathered per node in a
+  // fixed order, so the result is bit-identical for any number of threads.
+  std::vector<Vec3> fs(S);
+  std::vector<double> es(out.energy ? S : 0);
+#pragma omp parallel for schedule(static) if (S > 4096)
+  for (int k = 0; k < S; ++k) {
+    const Spring& s = springs[k];
+    const Vec3 d = node(x, s.i) - node(x, s.j);
+    const double l = d.norm();
+    const SpringEval e = spring_law(o, s, l);
+    fs[k] = l > 0 ? Vec3(-e.tension * d / l) : Vec3::Zero();
+    if (out.energy) es[k] = e.energy;
+  }
+  const int N = m.num_nodes();
+  Eigen::VectorXd& f = *out.force;
+#pragma omp parallel for schedule(static) if (N > 4096)
+  for (int i = 0; i < N; ++i) {
+    Vec3 sum = Vec3::Zero();
+    for (int q = m.incidence_start[i]; q < m.incidence_start[i + 1]; ++q) {
+      const int k = m.incidence_spring[q];
+      sum += springs[k].i == i ? fs[k] : Vec3(-fs[k]);
+    }
+    f.segment<3>(3 * i) += sum;
+  }
+  if (out.energy) {
+    double e = 0;
+    for (double v : es) e += v;
+    *out.energy += e;
+  }
+  if (out.jacobian) {
+    Triplets& t = *out.jacobian;
+    for (const Spring& s : springs) {
+      const Vec3 d = node(x, s.i) - node(x, s.j);
+      const double l = d.norm();
+      if (l <= 0) continue;
+      const Vec3 u = d / l;
+      const SpringEval e = spring_law(o, s, l);
+      const Mat3 uu = u * u.transpose();
+      double transverse = e.tension / l;
+      if (out.definite && transverse < 0) transverse = 0;
+      const Mat3 H = out.isotropic ? Mat3(e.slope * Mat3::Identity())
+                                   : Mat3(e.slope * uu + transverse * (Mat3::Identity() - uu));
+      add_block(t, s.i, s.i, -H);
+      add_block(t, s.j, s.j, -H);
+      add_block(t, s.i, s.j, H);
+      add_block(t, s.j, s.i, H);
+    }
+  }
+}
+
+void add_volume_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  const auto& prisms = m.tissue().prisms;
+  const int P = static_cast<int>(prisms.size());
+  Eigen::VectorXd& f = *out.force;
+  double energy = 0;
+  for (int e = 0; e < P; ++e) {
+    const double k1 = m.k1[e], k2 = m.k2[e];
+    if (k1 == 0 && k2 == 0 && m.k1_energy[e] == 0) continue;
+    const Prism& pr = prisms[e];
+    std::array<Vec3, 6> p;
+    Vec3 c = Vec3::Zero();
+    for (int k = 0; k < 6; ++k) {
+      p[k] = node(x, pr.nodes[k]);
+      c += p[k];
+    }
+    c /= 6.0;
+    // Volume and its gradient (local corners 0..5).
+    double V = 0;
+    std::array<Vec3, 6> g;
+    g.fill(Vec3::Zero());
+    auto local = [&](int id) {
+      for (int k = 0; k < 6; ++k)
+        if (pr.nodes[k] == id) return k;
+      return -1;
+    };
+    for (const auto& tet : pr.tets) {
+      const int a = local(tet[0]), b = local(tet[1]), cc = local(tet[2]), d = local(tet[3]);
+      const Vec3 e1 = p[b] - p[a], e2 = p[cc] - p[a], e3 = p[d] - p[a];
+      V += e1.cross(e2).dot(e3) / 6.0;
+      const Vec3 gb = e2.cross(e3) / 6.0, gc = e3.cross(e1) / 6.0, gd = e1.cross(e2) / 6.0;
+      g[b] += gb;
+      g[cc] += gc;
+      g[d] += gd;
+      g[a] -= gb + gc + gd;
+    }
+    const double dV = V - pr.rest_volume;
+    const double kE = m.k1_energy[e];
+    const bool paper = m.options().volume_form == VolumeForm::Paper;
+    // Unit normals: top triangle (away from the bone), bottom triangle (toward the bone).
+    const Vec3 wt = (p[1] - p[0]).cross(p[2] - p[0]);
+    const Vec3 wb = (p[4] - p[3]).cross(p[5] - p[3]);
+    const Vec3 nt = wt.normalized(), nb = -wb.normalized();
+    for (int k = 0; k < 6; ++k) {
+      const Vec3 dev = p[k] - c - m.prism_rest_offset[6 * e + k];
+      const Vec3 q = paper ? Vec3(k1 * dV * (k < 3 ? nt : nb)) : Vec3(kE * dV * g[k]);
+      f.segment<3>(3 * pr.nodes[k]) += -q - k2 * dev;
+      energy += 0.5 * k2 * dev.squaredNorm();
+    }
+    energy += 0.5 * kE * dV * dV;
+    if (out.jacobian) {
+      Triplets& t = *out.jacobian;
+      // Hessian of the prism volume, H[a][b] = d g_a / d p_b, summed over its tets.
+      std::array<std::array<Mat3, 6>, 6> H;
+      if (!out.definite && !paper && dV != 0) {
+        for (auto& row : H) row.fill(Mat3::Zero());
+        for (const auto& tet : pr.tets) {
+          const int id[4] = {local(tet[0]), local(tet[1]), local(tet[2]), local(tet[3])};
+          const Vec3 e1 = p[id[1]] - p[id[0]], e2 = p[id[2]] - p[id[0]], e3 = p[id[3]] - p[id[0]];
+          Mat3 h[4][4];
+          for (auto& row : h)
+            for (auto& b : row) b.setZero();
+          h[1][2] = -skew(e3) / 6.0;
+          h[1][3] = skew(e2) / 6.0;
+          h[2][1] = skew(e3) / 6.0;
+          h[2][3] = -skew(e1) / 6.0;
+          h[3][1] = -skew(e2) / 6.0;
+          h[3][2] = skew(e1) / 6.0;
+          for (int a = 1; a < 4; ++a) h[a][0] = -(h[a][1] + h[a][2] + h[a][3]);
+          for (int b = 0; b < 4; ++b) h[0][b] = -(h[1][b] + h[2][b] + h[3][b]);
+          for (int a = 0; a < 4; ++a)
+            for (int b = 0; b < 4; ++b) H[id[a]][id[b]] += h[a][b];
+        }
+      }
+      // d n / d corner for the top (corners 0,1,2) and bottom (3,4,5) triangles.
+      auto dn = [](const Vec3& w, const Vec3& a, const Vec3& b, const Vec3& c2, int which) {
+        const double len = w.norm();
+        const Vec3 n = w / len;
+        const Mat3 P = (Mat3::Identity() - n * n.transpose()) / len;
+        const Vec3 u = which == 0 ? Vec3(c2 - b) : which == 1 ? Vec3(a - c2) : Vec3(b - a);
+        return Mat3(P * skew(u));
+      };
+      for (int i = 0; i < 6; ++i) {
+        const Vec3 ni = i < 3 ? nt : nb;
+        for (int j = 0; j < 6; ++j) {
+          Mat3 J;
+          if (out.definite || out.isotropic) {
+            J = -kE * g[i] * g[j].transpose();
+          } else if (!paper) {
+            J = -kE * g[i] * g[j].transpose();
+            if (dV != 0) J += -kE * dV * H[i][j];
+          } else {
+            J = -k1 * ni * g[j].transpose();
+            const bool same = (i < 3) == (j < 3);
+            if (same && dV != 0) {
+              const int base = i < 3 ? 0 : 3;
+              const Mat3 D = dn(i < 3 ? wt : wb, p[base], p[base + 1], p[base + 2], j - base);
+              J += -k1 * dV * (i < 3 ? D : Mat3(-D));
+            }
+          }
+          J -= k2 * ((i == j ? 1.0 : 0.0) - 1.0 / 6.0) * Mat3::Identity();
+          add_block(t, pr.nodes[i], pr.nodes[j], J);
+        }
+      }
+    }
+  }
+  if (out.energy) *out.energy += energy;
+}
+
+void add_restoration_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  const Tissue& t = m.tissue();
+  double energy = 0;
+  for (int i = 0; i < t.num_nodes(); ++i) {
+    const double k = m.restoration[i];
+    if (k == 0 || t.fixed[i]) continue;
+    const Vec3 d = node(x, i) - t.rest[i];
+    out.force->segment<3>(3 * i) -= k * d;
+    energy += 0.5 * k * d.squaredNorm();
+    if (out.jacobian) add_block(*out.jacobian, i, i, -k * Mat3::Identity());
+  }
+  if (out.energy) *out.energy += energy;
+}
+
+void add_muscle_forces(const Model& m, const Eigen::VectorXd& x, const std::vector<double>& F,
+                       ForceOutput out) {
+  const auto& muscles = m.muscles();
+  double energy = 0;
+  for (std::size_t k = 0; k < muscles.size(); ++k) {
+    const MuscleLoad& mu = muscles[k];
+    const double Fk = k < F.size() ? F[k] : 0.0;
+    if (Fk == 0) continue;
+    for (std::size_t q = 0; q < mu.nodes.size(); ++q) {
+      const int i = mu.nodes[q];
+      const double a = Fk * mu.weights[q];
+      if (mu.toward_point) {
+        const Vec3 r = mu.point - node(x, i);
+        const double len = r.norm();
+        if (len < 1e-9) continue;
+        const Vec3 d = r / len;
+        out.force->segment<3>(3 * i) += a * d;
+        energy += a * len;
+        if (out.jacobian) {
+          add_block(*out.jacobian, i, i, -(a / len) * (Mat3::Identity() - d * d.transpose()));
+        }
+      } else {
+        out.force->segment<3>(3 * i) += a * mu.directions[q];
+        energy -= a * mu.directions[q].dot(node(x, i));
+      }
+    }
+  }
+  if (out.energy) *out.energy += energy;
+}
+
+void add_damping_forces(const Model& m, const Eigen::VectorXd& x, const Eigen::VectorXd& v,
+                        ForceOutput out) {
+  const Tissue& t = m.tissue();
+  const double alpha = m.options().mass_damping_per_s;
+  for (int i = 0; i < t.num_nodes(); ++i) {
+    const double g = alpha * t.mass[i];
+    out.force->segment<3>(3 * i) -= g * v.segment<3>(3 * i);
+    if (out.jacobian && g != 0) add_block(*out.jacobian, i, i, -g * Mat3::Identity());
+  }
+  const double beta = m.options().stiffness_damping_s;
+  if (beta > 0) {
+    for (const Spring& s : t.springs) {
+      const Vec3 d = node(x, s.i) - node(x, s.j);
+      const double l = d.norm();
+      if (l <= 0) continue;
+      const Vec3 u = d / l;
+      const double rate = u.dot(v.segment<3>(3 * s.i) - v.segment<3>(3 * s.j));
+      const Vec3 fi = -beta * s.stiffness * rate * u;
+      out.force->segment<3>(3 * s.i) += fi;
+      out.force->segment<3>(3 * s.j) -= fi;
+      if (out.jacobian) {
+        const Mat3 H = beta * s.stiffness * u * u.transpose();
+        add_block(*out.jacobian, s.i, s.i, -H);
+        add_block(*out.jacobian, s.j, s.j, -H);
+        add_block(*out.jacobian, s.i, s.j, H);
+        add_block(*out.jacobian, s.j, s.i, H);
+      }
+    }
+  }
+}
+
+void add_lip_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  if (!m.options().lip_contact) return;
+  double energy = 0;
+  for (std::size_t k = 0; k < m.lip_pairs.size(); ++k) {
+    const auto [u, l] = m.lip_pairs[k];
+    const Vec3& n = m.lip_normal[k];
+    const double kc = m.lip_stiffness[k];
+    const double g = (node(x, u) - node(x, l)).dot(n);
+    const bool active = g < 0;
+    if (active) {
+      out.force->segment<3>(3 * u) -= kc * g * n;
+      out.force->segment<3>(3 * l) += kc * g * n;
+      energy += 0.5 * kc * g * g;
+    }
+    if (out.jacobian) {
+      // Always emitted (zero when apart) so that the sparsity pattern does not change.
+      const Mat3 H = out.isotropic ? Mat3(kc * Mat3::Identity())
+                     : active      ? Mat3(kc * n * n.transpose())
+                                   : Mat3::Zero();
+      add_block(*out.jacobian, u, u, -H);
+      add_block(*out.jacobian, l, l, -H);
+      add_block(*out.jacobian, u, l, H);
+      add_block(*out.jacobian, l, u, H);
+    }
+  }
+  if (out.energy) *out.energy += energy;
+}
+
+double height_above_bone(const Model& m, const Eigen::VectorXd& x, int i) {
+  const Tissue& t = m.tissue();
+  const int v = i % t.n;
+  return (node(x, i) - t.rest[t.node(Surface::Bone, v)]).dot(t.bone_normal[v]);
+}
+
+void apply_skull_force_filter(const Model& m, const Eigen::VectorXd& x, Eigen::VectorXd& force) {
+  if (!m.options().skull) return;
+  const Tissue& t = m.tissue();
+  for (int i = 0; i < t.num_nodes(); ++i) {
+    if (!m.has_skull[i] || height_above_bone(m, x, i) > 0) continue;
+    const Vec3& n = t.bone_normal[i % t.n];
+    const double fn = force.segment<3>(3 * i).dot(n);
+    if (fn < 0) force.segment<3>(3 * i) -= fn * n;  // s_i = -(f . n) n
+  }
+}
+
+int project_constraints(const Model& m, Eigen::VectorXd& x, Eigen::VectorXd* v, bool lips) {
+  const Tissue& t = m.tissue();
+  int moved = 0;
+  if (m.options().skull) {
+    for (int i = 0; i < t.num_nodes(); ++i) {
+      if (!m.has_skull[i]) continue;
+      const double h = height_above_bone(m, x, i);
+      if (h >= 0) continue;
+      const Vec3& n = t.bone_normal[i % t.n];
+      x.segment<3>(3 * i) -= h * n;
+      if (v) {
+        const double vn = v->segment<3>(3 * i).dot(n);
+        if (vn < 0) v->segment<3>(3 * i) -= vn * n;
+      }
+      ++moved;
+    }
+  }
+  if (lips && m.options().lip_contact) {
+    for (std::size_t k = 0; k < m.lip_pairs.size(); ++k) {
+      const auto [u, l] = m.lip_pairs[k];
+      const Vec3& n = m.lip_normal[k];
+      const double g = (node(x, u) - node(x, l)).dot(n);
+      if (g >= 0) continue;
+      const double wu = t.fixed[u] ? 0.0 : 1.0, wl = t.fixed[l] ? 0.0 : 1.0;
+      if (wu + wl == 0) continue;
+      x.segment<3>(3 * u) -= (wu / (wu + wl)) * g * n;
+      x.segment<3>(3 * l) += (wl / (wu + wl)) * g * n;
+      if (v) {
+        const double vu = v->segment<3>(3 * u).dot(n), vl = v->segment<3>(3 * l).dot(n);
+        if (vu - vl < 0) {  // approaching: both take the common normal velocity
+          const double vm = (wu * vu + wl * vl) / (wu + wl);
+          if (wu > 0) v->segment<3>(3 * u) += (vm - vu) * n;
+          if (wl > 0) v->segment<3>(3 * l) += (vm - vl) * n;
+        }
+      }
+      ++moved;
+    }
+  }
+  return moved;
+}
+
+double potential_energy(const Model& m, const Eigen::VectorXd& x) {
+  Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
+  double e = 0;
+  ForceOutput out{&f, &e, nullptr, false};
+  add_spring_forces(m, x, out);
+  add_volume_forces(m, x, out);
+  add_restoration_forces(m, x, out);
+  add_lip_contact_forces(m, x, out);
+  return e;
+}
+
+double kinetic_energy(const Model& m, const Eigen::VectorXd& v) {
+  const Tissue& t = m.tissue();
+  double e = 0;
+  for (int i = 0; i < t.num_nodes(); ++i) e += 0.5 * t.mass[i] * v.segment<3>(3 * i).squaredNorm();
+  return e;
+}
+
+}  // namespace sabiom

@@ -1,0 +1,182 @@
+#include <cmath>
+#include <cstring>
+#include <sabiom/error.hpp>
+#include <sabiom/model.hpp>
+#include <sstream>
+
+namespace sabiom {
+
+const char* to_string(Integrator i) {
+  switch (i) {
+    case Integrator::SymplecticEuler:
+      return "symplectic-euler";
+    case Integrator::RK4:
+      return "rk4";
+    case Integrator::BackwardEuler:
+      return "backward-euler";
+    case Integrator::Static:
+      return "static";
+  }
+  return "?";
+}
+
+Integrator parse_integrator(const std::string& name) {
+  for (Integrator i : {Integrator::SymplecticEuler, Integrator::RK4, Integrator::BackwardEuler,
+                       Integrator::Static}) {
+    if (name == to_string(i)) return i;
+  }
+  throw Error("unknown integrator '" + name +
+              "' (choose symplectic-euler, rk4, backward-euler or static)");
+}
+
+namespace {
+void check(bool ok, const char* field, double value, const char* why) {
+  if (!ok) {
+    std::ostringstream s;
+    s << "dynamics option " << field << " = " << value << ": " << why;
+    throw Error(s.str());
+  }
+}
+}  // namespace
+
+Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscles,
+             DynamicsOptions options)
+    : tissue_(std::move(tissue)), muscles_(std::move(muscles)), options_(options) {
+  const DynamicsOptions& o = options_;
+  check(o.time_step_s > 0 && std::isfinite(o.time_step_s), "time_step_s", o.time_step_s,
+        "must be > 0");
+  check(o.volume_modulus_pa >= 0, "volume_modulus_pa", o.volume_modulus_pa, "must be >= 0");
+  check(o.shape_modulus_pa >= 0, "shape_modulus_pa", o.shape_modulus_pa, "must be >= 0");
+  check(o.restoration_per_kg >= 0, "restoration_per_kg", o.restoration_per_kg, "must be >= 0");
+  check(o.mass_damping_per_s >= 0, "mass_damping_per_s", o.mass_damping_per_s, "must be >= 0");
+  check(o.stiffness_damping_s >= 0, "stiffness_damping_s", o.stiffness_damping_s, "must be >= 0");
+  check(o.biphasic_strain > 0, "biphasic_strain", o.biphasic_strain, "must be > 0");
+  check(o.biphasic_factor >= 1, "biphasic_factor", o.biphasic_factor, "must be >= 1");
+  check(o.newton_tolerance_n > 0, "newton_tolerance_n", o.newton_tolerance_n, "must be > 0");
+  check(o.newton_max_iterations > 0, "newton_max_iterations", o.newton_max_iterations,
+        "must be > 0");
+  const Tissue& t = *tissue_;
+  const int N = t.num_nodes();
+  for (const auto& mu : muscles_) {
+    if (mu.nodes.size() != mu.weights.size() ||
+        (!mu.toward_point && mu.directions.size() != mu.nodes.size())) {
+      throw Error("muscle " + mu.name + ": nodes, weights and directions differ in length");
+    }
+    check(mu.tau_s > 0, ("muscle " + mu.name + " tau_s").c_str(), mu.tau_s, "must be > 0");
+    for (int q : mu.nodes) {
+      if (q < 0 || q >= N)
+        throw Error("muscle " + mu.name + ": node " + std::to_string(q) + " out of range");
+    }
+  }
+  // Volume terms per prism.
+  const std::size_t P = t.prisms.size();
+  k1.assign(P, 0.0);
+  k2.assign(P, 0.0);
+  k1_energy.assign(P, 0.0);
+  prism_rest_offset.resize(6 * P);
+  for (std::size_t e = 0; e < P; ++e) {
+    const Prism& pr = t.prisms[e];
+    Vec3 c = Vec3::Zero();
+    for (int q : pr.nodes) c += t.rest[q];
+    c /= 6.0;
+    for (int k = 0; k < 6; ++k) prism_rest_offset[6 * e + k] = t.rest[pr.nodes[k]] - c;
+    const bool on = pr.layer == Layer::Fat ? o.volume_fat : o.volume_muscle;
+    if (!on) continue;
+    const double A = triangle_area(t.rest[pr.nodes[0]], t.rest[pr.nodes[1]], t.rest[pr.nodes[2]]);
+    k1[e] = o.volume_modulus_pa * A / (3.0 * pr.rest_volume);
+    k2[e] = o.shape_modulus_pa * std::cbrt(pr.rest_volume) / 6.0;
+    k1_energy[e] = o.volume_modulus_pa / pr.rest_volume;
+  }
+  restoration.resize(N);
+  for (int i = 0; i < N; ++i) restoration[i] = o.restoration_per_kg * t.mass[i];
+  free_index.assign(N, -1);
+  for (int i = 0; i < N; ++i) {
+    if (!t.fixed[i]) {
+      free_index[i] = static_cast<int>(free_nodes.size());
+      free_nodes.push_back(i);
+    }
+  }
+  has_skull.assign(N, 0);
+  for (int i = 0; i < N; ++i) {
+    const int v = i % t.n;
+    const int bone = t.node(Surface::Bone, v);
+    if (!t.fixed[i] && i != bone && t.fixed[bone]) has_skull[i] = 1;
+  }
+  // Lip seam pairs: normal from the lower lip's side to the upper lip's side at rest.
+  for (const auto& [u, l] : t.face.seam_pairs) {
+    auto side_centre = [&](int v) {
+      Vec3 c = Vec3::Zero();
+      int k = 0;
+      for (int w : t.topology.neighbours[v]) {
+        if (!t.topology.on_boundary[w]) {
+          c += t.rest[w];
+          ++k;
+        }
+      }
+      return k ? Vec3(c / k) : Vec3(t.rest[v]);
+    };
+    Vec3 nrm = side_centre(u) - side_centre(l);
+    if (nrm.norm() < 1e-12) nrm = Vec3::UnitY();
+    lip_pairs.emplace_back(u, l);
+    lip_normal.push_back(nrm.normalized());
+  }
+  lip_stiffness.assign(lip_pairs.size(), 0.0);
+  // Spring incidence.
+  incidence_start.assign(N + 1, 0);
+  for (const auto& s : t.springs) {
+    ++incidence_start[s.i + 1];
+    ++incidence_start[s.j + 1];
+  }
+  for (int i = 0; i < N; ++i) incidence_start[i + 1] += incidence_start[i];
+  incidence_spring.resize(incidence_start[N]);
+  std::vector<int> fill(incidence_start.begin(), incidence_start.end() - 1);
+  for (int k = 0; k < static_cast<int>(t.springs.size()); ++k) {
+    incidence_spring[fill[t.springs[k].i]++] = k;
+    incidence_spring[fill[t.springs[k].j]++] = k;
+  }
+  for (std::size_t k = 0; k < lip_pairs.size(); ++k) {
+    double sum = 0;
+    int cnt = 0;
+    for (int q : {lip_pairs[k].first, lip_pairs[k].second}) {
+      for (int e = incidence_start[q]; e < incidence_start[q + 1]; ++e) {
+        const Spring& sp = t.springs[incidence_spring[e]];
+        if (sp.kind == SpringKind::SkinEdge) {
+          sum += sp.stiffness;
+          ++cnt;
+        }
+      }
+    }
+    lip_stiffness[k] = cnt ? o.lip_contact_factor * sum / cnt : 0.0;
+  }
+}
+
+State rest_state(const Model& m) {
+  const Tissue& t = m.tissue();
+  State s;
+  s.x.resize(3 * t.num_nodes());
+  for (int i = 0; i < t.num_nodes(); ++i) s.x.segment<3>(3 * i) = t.rest[i];
+  s.v = Eigen::VectorXd::Zero(s.x.size());
+  s.muscle.assign(m.muscles().size(), {});
+  return s;
+}
+
+std::uint64_t state_hash(const State& s) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a
+  auto mix = [&](const void* data, std::size_t n) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < n; ++i) {
+      h ^= p[i];
+      h *= 1099511628211ull;
+    }
+  };
+  mix(s.x.data(), sizeof(double) * s.x.size());
+  mix(s.v.data(), sizeof(double) * s.v.size());
+  for (const auto& mu : s.muscle) {
+    mix(&mu.force_n, sizeof mu.force_n);
+    mix(&mu.rate_n_per_s, sizeof mu.rate_n_per_s);
+  }
+  mix(&s.time_s, sizeof s.time_s);
+  return h;
+}
+
+}  // namespace sabiom

@@ -1,0 +1,458 @@
+#include <omp.h>
+
+#include <Eigen/CholmodSupport>
+#include <Eigen/Sparse>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <sabiom/forces.hpp>
+#include <sabiom/simulator.hpp>
+#include <sstream>
+
+namespace sabiom {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+struct Timer {
+  double& acc;
+  Clock::time_point t0 = Clock::now();
+  explicit Timer(double& a) : acc(a) {}
+  ~Timer() { acc += std::chrono::duration<double>(Clock::now() - t0).count(); }
+};
+
+const char* surface_name(int s) { return s == 0 ? "skin" : s == 1 ? "fascia" : "bone"; }
+
+}  // namespace
+
+struct Simulator::Impl {
+  using SpMat = Eigen::SparseMatrix<double>;
+  Eigen::CholmodSimplicialLLT<SpMat, Eigen::Lower> llt, llt_static;
+  bool factored = false;
+  bool analysed = false, analysed_static = false;
+  double factored_h = 0;
+  int stale_steps = 0;
+};
+
+Simulator::Simulator(std::shared_ptr<const Model> model)
+    : model_(std::move(model)), impl_(std::make_unique<Impl>()) {}
+Simulator::~Simulator() = default;
+
+namespace {
+
+struct Ctx {
+  const Model& m;
+  StageProfile& prof;
+};
+
+// Internal + muscle forces (no damping).
+void forces(Ctx& c, const Eigen::VectorXd& x, const std::vector<double>& F, Eigen::VectorXd& f,
+            Triplets* jac) {
+  Timer t(c.prof.forces_s);
+  f.setZero(x.size());
+  ForceOutput out{&f, nullptr, jac, true};
+  add_spring_forces(c.m, x, out);
+  add_volume_forces(c.m, x, out);
+  add_restoration_forces(c.m, x, out);
+  add_muscle_forces(c.m, x, F, out);
+  add_lip_contact_forces(c.m, x, out);
+}
+
+// Reduced (free dof) system matrix: diag + scale_k * (-J) + scale_d * (-Jd).
+Eigen::SparseMatrix<double> assemble(const Model& m, const Triplets& kx, const Triplets& kv,
+                                     double scale_v, const Eigen::VectorXd& diag) {
+  const int nf = static_cast<int>(m.free_nodes.size());
+  Triplets t;
+  t.reserve(kx.size() + kv.size() + 3 * nf);
+  auto push = [&](const Triplets& src, double s) {
+    for (const auto& e : src) {
+      const int fi = m.free_index[e.row() / 3], fj = m.free_index[e.col() / 3];
+      if (fi < 0 || fj < 0) continue;
+      const int r = 3 * fi + e.row() % 3, cidx = 3 * fj + e.col() % 3;
+      if (r < cidx) continue;  // lower triangle
+      t.emplace_back(r, cidx, -s * e.value());
+    }
+  };
+  push(kx, 1.0);
+  if (scale_v != 0) push(kv, scale_v);
+  for (int k = 0; k < 3 * nf; ++k) t.emplace_back(k, k, diag[k]);
+  Eigen::SparseMatrix<double> A(3 * nf, 3 * nf);
+  A.setFromTriplets(t.begin(), t.end());
+  return A;
+}
+
+// Removes from the residual the part that active constraints carry (contact reactions).
+void filter_residual(const Model& m, const Eigen::VectorXd& x, Eigen::VectorXd& r) {
+  const Tissue& t = m.tissue();
+  if (m.options().skull) {
+    for (int i = 0; i < t.num_nodes(); ++i) {
+      if (!m.has_skull[i] || height_above_bone(m, x, i) > 1e-12) continue;
+      const Vec3& n = t.bone_normal[i % t.n];
+      const double rn = r.segment<3>(3 * i).dot(n);
+      if (rn > 0) r.segment<3>(3 * i) -= rn * n;  // the bone pushes back
+    }
+  }
+}
+
+void zero_fixed(const Model& m, Eigen::VectorXd& r) {
+  const Tissue& t = m.tissue();
+  for (int i = 0; i < t.num_nodes(); ++i)
+    if (t.fixed[i]) r.segment<3>(3 * i).setZero();
+}
+
+void check_state(const Model& m, const State& prev, const State& s, double& acc) {
+  Timer timer(acc);
+  const Tissue& t = m.tissue();
+  const DynamicsOptions& o = m.options();
+  auto fail = [&](int node, const std::string& what) {
+    std::ostringstream msg;
+    msg << "simulation blew up at step " << s.step << " (t = " << s.time_s << " s): node " << node
+        << " (" << surface_name(node / t.n) << " vertex " << node % t.n << ") " << what
+        << "; the last good state (t = " << prev.time_s << " s) is kept. Remedy: a smaller time "
+        << "step (now " << o.time_step_s << " s) or the implicit integrator (backward-euler)";
+    throw SimulationError(msg.str(), s.step, s.time_s, node);
+  };
+  double ke = 0;
+  int worst = -1;
+  double worst_d = 0;
+  for (int i = 0; i < t.num_nodes(); ++i) {
+    const Vec3 p = s.x.segment<3>(3 * i), v = s.v.segment<3>(3 * i);
+    if (!p.allFinite()) fail(i, "has a non-finite position");
+    if (!v.allFinite()) fail(i, "has a non-finite velocity");
+    const double d = (p - t.rest[i]).norm();
+    if (d > worst_d) {
+      worst_d = d;
+      worst = i;
+    }
+    ke += 0.5 * t.mass[i] * v.squaredNorm();
+  }
+  if (worst_d > o.max_displacement_m) {
+    std::ostringstream w;
+    w << "moved " << worst_d * 1e3 << " mm from rest (limit " << o.max_displacement_m * 1e3
+      << " mm)";
+    fail(worst, w.str());
+  }
+  if (ke > o.max_kinetic_energy_j) {
+    int fastest = 0;
+    double vmax = 0;
+    for (int i = 0; i < t.num_nodes(); ++i) {
+      const double sp = s.v.segment<3>(3 * i).norm();
+      if (sp > vmax) {
+        vmax = sp;
+        fastest = i;
+      }
+    }
+    std::ostringstream w;
+    w << "is the fastest (" << vmax << " m/s) with the kinetic energy at " << ke << " J (limit "
+      << o.max_kinetic_energy_j << " J: runaway energy)";
+    fail(fastest, w.str());
+  }
+}
+
+std::vector<double> advance_muscles(const Model& m, State& s, const Controls& c, double h) {
+  std::vector<double> F(m.muscles().size());
+  for (std::size_t k = 0; k < F.size(); ++k) {
+    s.muscle[k] = step_muscle_force(s.muscle[k], c.input_n[k], m.muscles()[k].tau_s, h);
+    F[k] = s.muscle[k].force_n;
+  }
+  return F;
+}
+
+}  // namespace
+
+StepStats Simulator::step(State& state, const Controls& controls) {
+  const Model& m = *model_;
+  const DynamicsOptions& o = m.options();
+  if (controls.input_n.size() != m.muscles().size()) {
+    throw Error("controls hold " + std::to_string(controls.input_n.size()) +
+                " muscle inputs, the model has " + std::to_string(m.muscles().size()) + " muscles");
+  }
+  for (std::size_t k = 0; k < controls.input_n.size(); ++k) {
+    if (!std::isfinite(controls.input_n[k])) {
+      throw Error("muscle " + m.muscles()[k].name + ": input force is not finite");
+    }
+  }
+  if (o.integrator == Integrator::Static) return solve_static(state, controls);
+  if (o.threads > 0) omp_set_num_threads(o.threads);
+  Ctx c{m, profile_};
+  const Tissue& t = m.tissue();
+  const int N = t.num_nodes();
+  const double h = o.time_step_s;
+  State next = state;
+  next.step = state.step + 1;
+  next.time_s = state.time_s + h;
+  StepStats stats;
+  std::vector<double> F0(m.muscles().size());
+  for (std::size_t k = 0; k < F0.size(); ++k) F0[k] = state.muscle[k].force_n;
+  std::vector<double> F1;
+  {
+    Timer tm(profile_.muscles_s);
+    F1 = advance_muscles(m, next, controls, h);
+  }
+  Eigen::VectorXd f(3 * N);
+  auto accel = [&](const Eigen::VectorXd& x, const Eigen::VectorXd& v, const std::vector<double>& F,
+                   Eigen::VectorXd& a) {
+    forces(c, x, F, f, nullptr);
+    {
+      Timer tm(profile_.forces_s);
+      ForceOutput out{&f, nullptr, nullptr, false};
+      add_damping_forces(m, x, v, out);
+    }
+    {
+      Timer tm(profile_.constraints_s);
+      apply_skull_force_filter(m, x, f);
+    }
+    a.setZero(3 * N);
+    for (int i = 0; i < N; ++i)
+      if (!t.fixed[i]) a.segment<3>(3 * i) = f.segment<3>(3 * i) / t.mass[i];
+  };
+
+  if (o.integrator == Integrator::SymplecticEuler) {
+    Eigen::VectorXd a;
+    accel(state.x, state.v, F0, a);
+    next.v = state.v + h * a;
+    next.x = state.x + h * next.v;
+    Timer tm(profile_.constraints_s);
+    stats.constrained = project_constraints(m, next.x, &next.v);
+  } else if (o.integrator == Integrator::RK4) {
+    // Muscle forces at the stage times from the exact solution of (6).
+    std::vector<double> Fh(F0.size());
+    for (std::size_t k = 0; k < F0.size(); ++k) {
+      Fh[k] = step_muscle_force(state.muscle[k], controls.input_n[k], m.muscles()[k].tau_s, 0.5 * h)
+                  .force_n;
+    }
+    Eigen::VectorXd a1, a2, a3, a4;
+    const Eigen::VectorXd& x0 = state.x;
+    const Eigen::VectorXd& v0 = state.v;
+    accel(x0, v0, F0, a1);
+    const Eigen::VectorXd v1 = v0 + 0.5 * h * a1;
+    accel(x0 + 0.5 * h * v0, v1, Fh, a2);
+    const Eigen::VectorXd v2 = v0 + 0.5 * h * a2;
+    accel(x0 + 0.5 * h * v1, v2, Fh, a3);
+    const Eigen::VectorXd v3 = v0 + h * a3;
+    accel(x0 + h * v2, v3, F1, a4);
+    next.x = x0 + (h / 6.0) * (v0 + 2 * v1 + 2 * v2 + v3);
+    next.v = v0 + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4);
+    Timer tm(profile_.constraints_s);
+    stats.constrained = project_constraints(m, next.x, &next.v);
+  } else {  // BackwardEuler: minimise the incremental potential
+    stats = minimize(state, next, F1, h, true);
+  }
+  check_state(m, state, next, profile_.checks_s);
+  ++profile_.steps;
+  state = std::move(next);
+  return stats;
+}
+
+StepStats Simulator::solve_static(State& state, const Controls& controls) {
+  const Model& m = *model_;
+  const DynamicsOptions& o = m.options();
+  if (controls.input_n.size() != m.muscles().size()) {
+    throw Error("controls hold " + std::to_string(controls.input_n.size()) +
+                " muscle inputs, the model has " + std::to_string(m.muscles().size()) + " muscles");
+  }
+  State next = state;
+  next.step = state.step + 1;
+  next.time_s = state.time_s + o.time_step_s;
+  std::vector<double> F(m.muscles().size());
+  for (std::size_t k = 0; k < F.size(); ++k) {
+    next.muscle[k] = {controls.input_n[k], 0.0};
+    F[k] = controls.input_n[k];
+  }
+  const StepStats stats = minimize(state, next, F, o.time_step_s, false);
+  next.v.setZero();
+  check_state(m, state, next, profile_.checks_s);
+  ++profile_.steps;
+  state = std::move(next);
+  return stats;
+}
+
+// Backward Euler (inertia on) and the static solve (inertia off) both minimise
+//   Phi(x) = sum_i m_i (|x_i - x_n - h v_n|^2 / (2 h^2) + gamma |x_i - x_n|^2 / (2 h)) + E(x)
+// (E: springs, volume, restoration, lip contact, muscle potentials), whose gradient is the
+// backward Euler residual. Newton directions come from a sparse Cholesky factorisation of the
+// (semi-definite part of the) Hessian, reused across iterations and steps while it keeps
+// converging fast, with a backtracking line search on Phi and the skull projection.
+StepStats Simulator::minimize(const State& state, State& next, const std::vector<double>& F,
+                              double h, bool inertia) {
+  const Model& m = *model_;
+  const DynamicsOptions& o = m.options();
+  const Tissue& t = m.tissue();
+  const int N = t.num_nodes();
+  const int nf = static_cast<int>(m.free_nodes.size());
+  const double alpha = o.mass_damping_per_s;
+  const double beta = inertia ? o.stiffness_damping_s : 0.0;
+  const bool exact_merit = o.volume_form == VolumeForm::Gradient && beta == 0;
+  StepStats stats;
+  Eigen::VectorXd mass_diag(3 * nf);
+  for (int q = 0; q < nf; ++q) mass_diag.segment<3>(3 * q).setConstant(t.mass[m.free_nodes[q]]);
+  Eigen::VectorXd f(3 * N), r(3 * N), rf(3 * nf);
+  const Eigen::VectorXd y = state.x + h * state.v;  // inertial target
+
+  // Residual (gradient of Phi, with the contact reactions removed) and Phi at x.
+  auto evaluate = [&](const Eigen::VectorXd& x, Eigen::VectorXd& res, double& phi) {
+    double e = 0;
+    {
+      Timer tm(profile_.forces_s);
+      f.setZero(3 * N);
+      ForceOutput out{&f, &e, nullptr, false};
+      add_spring_forces(m, x, out);
+      add_volume_forces(m, x, out);
+      add_restoration_forces(m, x, out);
+      add_muscle_forces(m, x, F, out);
+      add_lip_contact_forces(m, x, out);
+      if (inertia) {
+        const Eigen::VectorXd vnew = (x - state.x) / h;
+        ForceOutput damp{&f, nullptr, nullptr, false};
+        add_damping_forces(m, x, vnew, damp);
+        for (int i = 0; i < N; ++i) {
+          if (t.fixed[i]) continue;
+          const double mi = t.mass[i];
+          const Vec3 dy = x.segment<3>(3 * i) - y.segment<3>(3 * i);
+          const Vec3 dn = x.segment<3>(3 * i) - state.x.segment<3>(3 * i);
+          e += mi * (dy.squaredNorm() / (2 * h * h) + alpha * dn.squaredNorm() / (2 * h));
+          f.segment<3>(3 * i) -= mi * dy / (h * h);
+        }
+      }
+      res = -f;
+    }
+    Timer tm(profile_.constraints_s);
+    zero_fixed(m, res);
+    filter_residual(m, x, res);
+    phi = e;
+    return res.lpNorm<Eigen::Infinity>();
+  };
+  const bool constant = inertia && o.system_matrix == SystemMatrix::Constant;
+  auto refactor = [&](const Eigen::VectorXd& x_at) {
+    Triplets kx, kv;
+    {
+      Timer tm(profile_.forces_s);
+      Eigen::VectorXd ftmp = Eigen::VectorXd::Zero(3 * N);
+      ForceOutput out{&ftmp, nullptr, &kx, true, constant};
+      const Eigen::VectorXd x = constant ? rest_state(m).x : x_at;
+      add_spring_forces(m, x, out);
+      add_volume_forces(m, x, out);
+      add_restoration_forces(m, x, out);
+      if (!constant) add_muscle_forces(m, x, F, out);  // not in the constant matrix
+      add_lip_contact_forces(m, x, out);
+      if (beta > 0) {
+        Eigen::VectorXd fd = Eigen::VectorXd::Zero(3 * N);
+        ForceOutput dout{&fd, nullptr, &kv, true};
+        add_damping_forces(m, x, Eigen::VectorXd::Zero(3 * N), dout);
+        for (int i = 0; i < N; ++i) {  // keep only the stiffness-proportional part
+          const double g = alpha * t.mass[i];
+          if (g != 0)
+            for (int rr = 0; rr < 3; ++rr) kv.emplace_back(3 * i + rr, 3 * i + rr, g);
+        }
+      }
+    }
+    Eigen::SparseMatrix<double> A;
+    {
+      Timer tm(profile_.assembly_s);
+      const Eigen::VectorXd diag = inertia
+                                       ? Eigen::VectorXd(mass_diag * (1.0 / (h * h) + alpha / h))
+                                       : Eigen::VectorXd(Eigen::VectorXd::Zero(3 * nf));
+      A = assemble(m, kx, kv, inertia ? 1.0 / h : 0.0, diag);
+    }
+    Timer tm(profile_.factorization_s);
+    auto& llt = inertia ? impl_->llt : impl_->llt_static;
+    bool& analysed = inertia ? impl_->analysed : impl_->analysed_static;
+    if (!analysed) {
+      llt.analyzePattern(A);
+      analysed = true;
+    }
+    llt.factorize(A);
+    if (llt.info() != Eigen::Success) {
+      throw SimulationError("sparse Cholesky factorisation failed at step " +
+                                std::to_string(next.step) + " (t = " + std::to_string(next.time_s) +
+                                " s): the system matrix is not positive definite",
+                            next.step, next.time_s, -1);
+    }
+    if (inertia) {
+      impl_->factored = true;
+      impl_->factored_h = h;
+    }
+    ++stats.factorizations;
+    ++profile_.factorizations;
+  };
+
+  Eigen::VectorXd x = inertia ? y : state.x;  // warm start
+  {
+    Timer tm(profile_.constraints_s);
+    project_constraints(m, x, nullptr, false);
+  }
+  if (!inertia || !impl_->factored || impl_->factored_h != h) refactor(x);
+  double phi = 0;
+  double norm = evaluate(x, r, phi);
+  int fresh = 0;  // iterations since the last factorisation
+  for (int it = 0; it < o.newton_max_iterations && norm >= o.newton_tolerance_n; ++it) {
+    stats.iterations = it + 1;
+    for (int q = 0; q < nf; ++q) rf.segment<3>(3 * q) = r.segment<3>(3 * m.free_nodes[q]);
+    Eigen::VectorXd dx;
+    {
+      Timer tm(profile_.solve_s);
+      dx = (inertia ? impl_->llt : impl_->llt_static).solve(-rf);
+    }
+    const double slope = rf.dot(dx);  // < 0: a descent direction
+    double step = 1.0, phi_t = phi, norm_t = norm;
+    Eigen::VectorXd xt, rt(3 * N);
+    bool accepted = false;
+    for (int ls = 0; ls < 12; ++ls) {
+      xt = x;
+      for (int q = 0; q < nf; ++q)
+        xt.segment<3>(3 * m.free_nodes[q]) += step * dx.segment<3>(3 * q);
+      {
+        Timer tm(profile_.constraints_s);
+        stats.constrained = project_constraints(m, xt, nullptr, false);
+      }
+      norm_t = evaluate(xt, rt, phi_t);
+      const bool ok = exact_merit
+                          ? phi_t <= phi + 1e-4 * step * slope || norm_t < o.newton_tolerance_n
+                          : norm_t < norm;
+      if (ok) {
+        accepted = true;
+        break;
+      }
+      step *= 0.5;
+    }
+    ++fresh;
+    if (!accepted) {
+      if (fresh > 1 && !constant) {  // a stale factorisation: refresh it here and try again
+        refactor(x);
+        fresh = 0;
+        continue;
+      }
+      break;  // no progress even with a fresh Hessian
+    }
+    const double ratio = norm_t / norm;
+    const double moved = step * dx.lpNorm<Eigen::Infinity>();
+    if (std::getenv("SABIOM_DEBUG_NEWTON"))
+      std::fprintf(stderr, "step %lld it %d |r| %g -> %g step %g fresh %d phi %.12g\n",
+                   (long long)next.step, it, norm, norm_t, step, fresh, phi_t);
+    x = xt;
+    r = rt;
+    phi = phi_t;
+    norm = norm_t;
+    if (inertia && moved < o.newton_step_tolerance_m) break;
+    // Refactor when the reused matrix converges slowly (or always, for the static solve).
+    if (!constant && norm >= o.newton_tolerance_n &&
+        (!inertia || step < 1.0 || (fresh >= 2 && ratio > 0.25))) {
+      refactor(x);
+      fresh = 0;
+    }
+  }
+  stats.residual_n = norm;
+  stats.converged = norm < o.newton_tolerance_n;
+  {
+    Timer tm(profile_.constraints_s);
+    project_constraints(m, x, nullptr, true);  // exact non-crossing of the lips
+  }
+  next.x = x;
+  next.v = (x - state.x) / h;
+  profile_.newton_iterations += stats.iterations;
+  return stats;
+}
+
+}  // namespace sabiom

@@ -1,0 +1,46 @@
+// Shared fixtures for the dynamics tests.
+#pragma once
+
+#include <memory>
+#include <sabiom/face.hpp>
+#include <sabiom/model.hpp>
+#include <sabiom/tissue.hpp>
+
+namespace sabiom::test {
+
+// The default face at `level` (cached per level).
+inline std::shared_ptr<const Tissue> face_tissue(int level) {
+  static std::shared_ptr<const Tissue> cache[4];
+  if (!cache[level]) {
+    TissueOptions o;
+    o.subdivision_level = level;
+    cache[level] = std::make_shared<Tissue>(build_tissue(load_default_face(), o));
+  }
+  return cache[level];
+}
+inline std::shared_ptr<const Tissue> small_tissue() { return face_tissue(0); }
+
+// A muscle on the skin vertices within `radius` of `vertex`, pulling toward the bone below the
+// cheekbone (toward_point) or along +y.
+inline MuscleLoad patch_muscle(const Tissue& t, int vertex, double radius, bool toward_point) {
+  MuscleLoad mu;
+  mu.name = "test";
+  mu.toward_point = toward_point;
+  mu.point = t.rest[t.node(Surface::Bone, 123)];
+  double sum = 0;
+  for (int v = 0; v < t.n; ++v) {
+    const double d = (t.rest[v] - t.rest[vertex]).norm();
+    if (d < radius && !t.fixed[v]) {
+      mu.nodes.push_back(v);
+      // force density: the share follows the node's mass (its tissue volume)
+      const double w = (1 - d / radius) * t.mass[v];
+      mu.weights.push_back(w);
+      sum += w;
+      mu.directions.push_back(Vec3::UnitY());
+    }
+  }
+  for (double& w : mu.weights) w /= sum;
+  return mu;
+}
+
+}  // namespace sabiom::test

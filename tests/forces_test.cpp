@@ -1,0 +1,156 @@
+// Every force term's Jacobian against central finite differences (relative error < 1e-5).
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <memory>
+#include <random>
+#include <sabiom/forces.hpp>
+
+#include "dynamics_util.hpp"
+
+namespace sabiom {
+namespace {
+
+using ForceFn = std::function<void(const Model&, const Eigen::VectorXd&, ForceOutput)>;
+
+// Checks J (exact) against central differences of the force at a perturbed state.
+void check_jacobian(const Model& m, const Eigen::VectorXd& x, const ForceFn& fn, const char* what) {
+  const int n = static_cast<int>(x.size());
+  Triplets trip;
+  Eigen::VectorXd f0 = Eigen::VectorXd::Zero(n);
+  fn(m, x, ForceOutput{&f0, nullptr, &trip, false});
+  Eigen::SparseMatrix<double> J(n, n);
+  J.setFromTriplets(trip.begin(), trip.end());
+  // (columns are read from the sparse matrix)
+  const double eps = 1e-7;
+  double max_err = 0, max_ref = 0;
+  std::mt19937 rng(7);
+  std::vector<int> cols;
+  for (int k = 0; k < n; ++k)
+    if (!m.tissue().fixed[k / 3]) cols.push_back(k);
+  std::shuffle(cols.begin(), cols.end(), rng);
+  cols.resize(std::min<std::size_t>(cols.size(), 120));
+  for (int k : cols) {
+    Eigen::VectorXd xp = x, xm = x;
+    xp[k] += eps;
+    xm[k] -= eps;
+    Eigen::VectorXd fp = Eigen::VectorXd::Zero(n), fm = Eigen::VectorXd::Zero(n);
+    fn(m, xp, ForceOutput{&fp, nullptr, nullptr, false});
+    fn(m, xm, ForceOutput{&fm, nullptr, nullptr, false});
+    const Eigen::VectorXd fd = (fp - fm) / (2 * eps);
+    max_err = std::max(max_err, (fd - Eigen::VectorXd(J.col(k))).lpNorm<Eigen::Infinity>());
+    max_ref = std::max(max_ref, fd.lpNorm<Eigen::Infinity>());
+  }
+  ASSERT_GT(max_ref, 0) << what;
+  EXPECT_LT(max_err / max_ref, 1e-5) << what << ": max error " << max_err << " of " << max_ref;
+}
+
+class ForcesTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    tissue_ = test::small_tissue();
+    muscle_ = test::patch_muscle(*tissue_, 61, 6e-3, true);
+  }
+  std::shared_ptr<Model> model(DynamicsOptions o = {}) {
+    return std::make_shared<Model>(tissue_, std::vector<MuscleLoad>{muscle_}, o);
+  }
+  Eigen::VectorXd deformed(const Model& m, double amp) {
+    State s = rest_state(m);
+    std::mt19937 rng(3);
+    std::normal_distribution<double> g(0, amp);
+    for (int i = 0; i < m.num_nodes(); ++i)
+      if (!m.tissue().fixed[i])
+        for (int r = 0; r < 3; ++r) s.x[3 * i + r] += g(rng);
+    return s.x;
+  }
+  std::shared_ptr<const Tissue> tissue_;
+  MuscleLoad muscle_;
+};
+
+TEST_F(ForcesTest, SpringJacobianLinearAndBiphasic) {
+  for (SpringLaw law : {SpringLaw::Linear, SpringLaw::Biphasic}) {
+    DynamicsOptions o;
+    o.spring_law = law;
+    o.biphasic_strain = 0.02;  // so that the perturbation crosses it
+    auto m = model(o);
+    check_jacobian(*m, deformed(*m, 3e-4), add_spring_forces, "springs");
+  }
+}
+
+TEST_F(ForcesTest, VolumeJacobianBothForms) {
+  for (VolumeForm form : {VolumeForm::Gradient, VolumeForm::Paper}) {
+    DynamicsOptions o;
+    o.volume_form = form;
+    o.volume_muscle = true;
+    auto m = model(o);
+    check_jacobian(*m, deformed(*m, 3e-4), add_volume_forces,
+                   form == VolumeForm::Paper ? "volume (paper)" : "volume (gradient)");
+  }
+}
+
+TEST_F(ForcesTest, LipContactJacobian) {
+  auto m = model();
+  // push the upper lip copies down through the lower ones so that the contact is active
+  Eigen::VectorXd x = deformed(*m, 1e-4);
+  for (std::size_t k = 0; k < m->lip_pairs.size(); ++k)
+    x.segment<3>(3 * m->lip_pairs[k].first) -= 1e-4 * m->lip_normal[k];
+  check_jacobian(*m, x, add_lip_contact_forces, "lip contact");
+}
+
+TEST_F(ForcesTest, RestorationJacobian) {
+  auto m = model();
+  check_jacobian(*m, deformed(*m, 3e-4), add_restoration_forces, "restoration");
+}
+
+TEST_F(ForcesTest, MuscleJacobian) {
+  auto m = model();
+  const std::vector<double> F = {1.5};
+  check_jacobian(
+      *m, deformed(*m, 3e-4),
+      [&](const Model& mm, const Eigen::VectorXd& x, ForceOutput o) {
+        add_muscle_forces(mm, x, F, o);
+      },
+      "muscle");
+}
+
+TEST_F(ForcesTest, DampingJacobianInVelocity) {
+  DynamicsOptions o;
+  o.stiffness_damping_s = 0.03;
+  auto m = model(o);
+  const Eigen::VectorXd x = deformed(*m, 3e-4);
+  check_jacobian(
+      *m, deformed(*m, 1e-2) - rest_state(*m).x,
+      [&](const Model& mm, const Eigen::VectorXd& v, ForceOutput out) {
+        add_damping_forces(mm, x, v, out);
+      },
+      "damping");
+}
+
+TEST_F(ForcesTest, GradientFormIsTheEnergyGradient) {
+  // The spring, volume (gradient form) and restoration forces are minus the gradient of the
+  // energy they report.
+  DynamicsOptions o;
+  o.volume_muscle = true;
+  auto m = model(o);
+  const Eigen::VectorXd x = deformed(*m, 3e-4);
+  Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
+  double e = 0;
+  ForceOutput out{&f, &e, nullptr, false};
+  add_spring_forces(*m, x, out);
+  add_volume_forces(*m, x, out);
+  add_restoration_forces(*m, x, out);
+  add_lip_contact_forces(*m, x, out);
+  std::mt19937 rng(11);
+  Eigen::VectorXd dir = Eigen::VectorXd::Zero(x.size());
+  std::normal_distribution<double> g(0, 1);
+  for (int i = 0; i < m->num_nodes(); ++i)
+    if (!m->tissue().fixed[i])
+      for (int r = 0; r < 3; ++r) dir[3 * i + r] = g(rng);
+  const double h = 1e-8;
+  const double dE =
+      (potential_energy(*m, x + h * dir) - potential_energy(*m, x - h * dir)) / (2 * h);
+  EXPECT_NEAR(dE, -f.dot(dir), 1e-5 * std::abs(f.dot(dir)) + 1e-12);
+}
+
+}  // namespace
+}  // namespace sabiom
