@@ -30,6 +30,10 @@ target_include_directories(sabiom_cholmod INTERFACE ${CHOLMOD_INCLUDE_DIR})
 target_link_libraries(sabiom_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${SUITESPARSE_CONFIG_LIBRARY})
 
 set(SABIOM_WARNINGS -Wall -Wextra -Wpedantic)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  # GCC 12 reports -Wrestrict false positives inside std::string concatenation (GCC bug 105329).
+  list(APPEND SABIOM_WARNINGS -Wno-restrict)
+endif()
 if(SABIOM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

@@ -2,7 +2,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <regex>
+#include <charconv>
 #include <sabiom/error.hpp>
 #include <sabiom/mediapipe.hpp>
 #include <sabiom/protobuf.hpp>
@@ -140,24 +140,35 @@ TriMesh load_canonical_mesh(const std::string& package_dir) {
   if (!fs::exists(loader)) throw file_error(loader.string(), "missing" + hint);
   if (!fs::exists(data)) throw file_error(data.string(), "missing" + hint);
   const std::string js = read_text(loader);
-  // {"filename": "/third_party/.../geometry_pipeline_metadata_landmarks.binarypb", "start": N,
-  // "end": M}
-  const std::regex re(std::string("\"filename\"\\s*:\\s*\"") + kMetadataFile +
-                      "\"\\s*,\\s*\"start\"\\s*:\\s*([0-9]+)\\s*,\\s*\"end\"\\s*:\\s*([0-9]+)");
-  std::smatch m;
-  if (!std::regex_search(js, m, re)) {
+  // {"filename": "/third_party/.../geometry_pipeline_metadata_landmarks.binarypb", "start": N, "end": M}
+  auto number_after = [&](std::size_t from, const char* key, unsigned long long& value) {
+    const std::size_t k = js.find(key, from);
+    if (k == std::string::npos || k > from + 200) return false;
+    std::size_t p = js.find(':', k);
+    if (p == std::string::npos) return false;
+    ++p;
+    while (p < js.size() && (js[p] == ' ' || js[p] == '\t')) ++p;
+    const auto res = std::from_chars(js.data() + p, js.data() + js.size(), value);
+    return res.ec == std::errc();
+  };
+  const std::size_t at = js.find(std::string("\"") + kMetadataFile + "\"");
+  unsigned long long start = 0, end = 0;
+  if (at == std::string::npos || !number_after(at, "\"start\"", start) ||
+      !number_after(at, "\"end\"", end)) {
     throw file_error(loader.string(), std::string("no entry for ") + kMetadataFile +
                                           " with start and end (corrupt or wrong version)" + hint);
   }
-  const unsigned long long start = std::stoull(m[1].str());
-  const unsigned long long end = std::stoull(m[2].str());
-  const auto size = fs::file_size(data);
+  if (!fs::is_regular_file(data)) throw file_error(data.string(), "not a regular file" + hint);
+  std::error_code ec;
+  const auto size = fs::file_size(data, ec);
+  if (ec) throw file_error(data.string(), "cannot read its size: " + ec.message());
   if (end <= start || end > size) {
-    throw file_error(data.string(),
-                     "byte range " + std::to_string(start) + "-" + std::to_string(end) +
-                         " of the canonical mesh lies outside "
-                         "the file (" +
-                         std::to_string(size) + " bytes): truncated or wrong version" + hint);
+    throw file_error(data.string(), "byte range " + std::to_string(start) + "-" +
+                                        std::to_string(end) +
+                                        " of the canonical mesh lies outside "
+                                        "the file (" +
+                                        std::to_string(size) +
+                                        " bytes): truncated or wrong version" + hint);
   }
   std::ifstream in(data, std::ios::binary);
   if (!in) throw file_error(data.string(), "cannot open file");

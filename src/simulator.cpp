@@ -427,15 +427,10 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       break;  // no progress even with a fresh Hessian
     }
     const double ratio = norm_t / norm;
-    const double moved = step * dx.lpNorm<Eigen::Infinity>();
-    if (std::getenv("SABIOM_DEBUG_NEWTON"))
-      std::fprintf(stderr, "step %lld it %d |r| %g -> %g step %g fresh %d phi %.12g\n",
-                   (long long)next.step, it, norm, norm_t, step, fresh, phi_t);
     x = xt;
     r = rt;
     phi = phi_t;
     norm = norm_t;
-    if (inertia && moved < o.newton_step_tolerance_m) break;
     // Refactor when the reused matrix converges slowly (or always, for the static solve).
     if (!constant && norm >= o.newton_tolerance_n &&
         (!inertia || step < 1.0 || (fresh >= 2 && ratio > 0.25))) {

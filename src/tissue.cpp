@@ -209,6 +209,18 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
                    std::abs(o.edge_share + o.vertical_share + o.diagonal_share - 1) < 1e-9,
                "edge_share", o.edge_share,
                "edge_share, vertical_share, diagonal_share must be positive and sum to 1");
+  check_option(o.subdivision_level >= 0 && o.subdivision_level <= 4, "subdivision_level",
+               o.subdivision_level, "must lie in [0, 4]");
+  check_option(o.skin_thickness_m >= 0 && std::isfinite(o.skin_thickness_m), "skin_thickness_m",
+               o.skin_thickness_m, "must be >= 0");
+  check_option(o.min_depth_m > 0 && o.min_depth_m < 0.05, "min_depth_m", o.min_depth_m,
+               "must lie in (0, 0.05) m");
+  check_option(o.default_depth_m > 0 && o.default_depth_m < 0.05, "default_depth_m",
+               o.default_depth_m, "must lie in (0, 0.05) m");
+  check_option(o.max_depth_curvature > 0 && std::isfinite(o.max_depth_curvature),
+               "max_depth_curvature", o.max_depth_curvature, "must be > 0");
+  check_option(o.depth_interpolation_power > 0 && std::isfinite(o.depth_interpolation_power),
+               "depth_interpolation_power", o.depth_interpolation_power, "must be > 0");
   for (const auto& t : o.depth_targets) {
     check_option(t.depth_m > 0 && t.depth_m < 0.05, "depth_targets." + t.landmark, t.depth_m,
                  "must lie in (0, 0.05) m");
@@ -225,6 +237,18 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
 
   // --- Tissue depth: inverse-distance interpolation of the landmark targets.
   std::vector<std::pair<Vec3, double>> targets;
+  check_option(o.subdivision_level >= 0 && o.subdivision_level <= 4, "subdivision_level",
+               o.subdivision_level, "must lie in [0, 4]");
+  check_option(o.skin_thickness_m >= 0 && std::isfinite(o.skin_thickness_m), "skin_thickness_m",
+               o.skin_thickness_m, "must be >= 0");
+  check_option(o.min_depth_m > 0 && o.min_depth_m < 0.05, "min_depth_m", o.min_depth_m,
+               "must lie in (0, 0.05) m");
+  check_option(o.default_depth_m > 0 && o.default_depth_m < 0.05, "default_depth_m",
+               o.default_depth_m, "must lie in (0, 0.05) m");
+  check_option(o.max_depth_curvature > 0 && std::isfinite(o.max_depth_curvature),
+               "max_depth_curvature", o.max_depth_curvature, "must be > 0");
+  check_option(o.depth_interpolation_power > 0 && std::isfinite(o.depth_interpolation_power),
+               "depth_interpolation_power", o.depth_interpolation_power, "must be > 0");
   for (const auto& t : o.depth_targets) {
     auto it = face.landmarks.find(t.landmark);
     if (it != face.landmarks.end()) targets.emplace_back(S[it->second], t.depth_m);
@@ -400,13 +424,6 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
       }
     }
     if (!any) break;
-    if (std::getenv("SABIOM_DEBUG_TISSUE")) {
-      for (int i = 0; i < n; ++i)
-        if (bad[i])
-          fprintf(stderr, "iter %d bad %d depth %.2f mm lip %d\n", iter, i,
-                  (S[i] - B[i]).norm() * 1e3,
-                  tissue.face.lip.empty() ? -1 : (int)tissue.face.lip[i]);
-    }
     if (iter == 200) {
       throw file_error(face.source,
                        "cannot build fold-free tissue surfaces at subdivision "

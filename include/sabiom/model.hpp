@@ -79,7 +79,7 @@ struct DynamicsOptions {
   double lip_contact_factor = 20.0;  // penalty / mean skin spring stiffness at the pair [-]
   // Newton (backward Euler, static): stop when the largest residual force is below this [N]
   SystemMatrix system_matrix = SystemMatrix::Constant;
-  double newton_tolerance_n = 1e-6;
+  double newton_tolerance_n = 1e-5;
   double newton_step_tolerance_m = 1e-8;  // ...or when an update moves no node more [m]
   int newton_max_iterations = 60;
   // Blow-up detection.

@@ -1,0 +1,100 @@
+// Google Benchmark: force evaluation and one step of each integrator at subdivision levels 0-3.
+//   build/bench/sabiom_bench --benchmark_filter=... (figures in docs/BENCHMARKS.md)
+#include <benchmark/benchmark.h>
+#include <sabiom/face.hpp>
+#include <sabiom/forces.hpp>
+#include <sabiom/simulator.hpp>
+
+#include <map>
+#include <memory>
+
+namespace {
+
+using namespace sabiom;
+
+std::shared_ptr<const Tissue> tissue(int level) {
+  static std::map<int, std::shared_ptr<const Tissue>> cache;
+  auto& t = cache[level];
+  if (!t) {
+    TissueOptions o;
+    o.subdivision_level = level;
+    t = std::make_shared<Tissue>(build_tissue(load_default_face(), o));
+  }
+  return t;
+}
+
+// A zygomaticus-like load: skin and fascia nodes within 8 mm of the right mouth corner, pulled
+// toward the bone below the cheekbone, mass-weighted.
+MuscleLoad corner_muscle(const Tissue& t) {
+  MuscleLoad mu;
+  mu.name = "corner";
+  mu.toward_point = true;
+  mu.point = t.rest[t.node(Surface::Bone, 123)];
+  double sum = 0;
+  for (int s = 0; s < 2; ++s) {
+    for (int v = 0; v < t.n; ++v) {
+      const int i = t.node(static_cast<Surface>(s), v);
+      const double d = (t.rest[i] - t.rest[61]).norm();
+      if (d < 8e-3 && !t.fixed[i]) {
+        mu.nodes.push_back(i);
+        mu.weights.push_back((1 - d / 8e-3) * t.mass[i]);
+        sum += mu.weights.back();
+      }
+    }
+  }
+  for (double& w : mu.weights) w /= sum;
+  return mu;
+}
+
+void BM_Forces(benchmark::State& st) {
+  const auto t = tissue(static_cast<int>(st.range(0)));
+  Model m(t, {corner_muscle(*t)});
+  State s = rest_state(m);
+  Eigen::VectorXd f(s.x.size());
+  for (auto _ : st) {
+    f.setZero();
+    ForceOutput out{&f, nullptr, nullptr, false};
+    add_spring_forces(m, s.x, out);
+    add_volume_forces(m, s.x, out);
+    add_restoration_forces(m, s.x, out);
+    add_muscle_forces(m, s.x, {1.0}, out);
+    benchmark::DoNotOptimize(f.data());
+  }
+  st.counters["nodes"] = m.num_nodes();
+  st.counters["springs"] = static_cast<double>(t->springs.size());
+}
+BENCHMARK(BM_Forces)->DenseRange(0, 3)->Unit(benchmark::kMicrosecond);
+
+void BM_Step(benchmark::State& st) {
+  const auto t = tissue(static_cast<int>(st.range(0)));
+  DynamicsOptions o;
+  o.integrator = static_cast<Integrator>(st.range(1));
+  if (o.integrator == Integrator::SymplecticEuler || o.integrator == Integrator::RK4) {
+    o.time_step_s = 2e-5;
+  }
+  auto m = std::make_shared<Model>(t, std::vector<MuscleLoad>{corner_muscle(*t)}, o);
+  Simulator sim(m);
+  State s = rest_state(*m);
+  const Controls c{{1.0}};
+  sim.step(s, c);  // the first step includes the factorisation
+  for (auto _ : st) {
+    if (o.integrator == Integrator::Static) {
+      st.PauseTiming();
+      s = rest_state(*m);
+      st.ResumeTiming();
+    }
+    sim.step(s, c);
+  }
+  st.counters["nodes"] = m->num_nodes();
+  st.counters["iters/step"] = static_cast<double>(sim.profile().newton_iterations) /
+                              static_cast<double>(sim.profile().steps);
+}
+// (level, integrator): explicit ones at 2e-5 s, backward Euler at 1/60 s, static per solve.
+BENCHMARK(BM_Step)
+    ->ArgsProduct({{0, 1, 2, 3}, {0, 1, 2}})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Step)->ArgsProduct({{0, 1}, {3}})->Unit(benchmark::kMillisecond)->Iterations(3);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,138 @@
+// The muscle rig: the lip muscles of docs/MODEL.md section 3 as data (data/rig/default.json),
+// fitted to a tissue by landmark index. Two kinds, after Waters 1987 as used by the paper:
+//   - linear: a fixed origin on the bone and a mobile insertion on the lip; the nodes it selects
+//     are pulled toward the origin, with the force largest at the insertion and falling to zero
+//     at the origin;
+//   - sphincter (orbicularis oris): no fixed point; its nodes are pulled toward a centre, all
+//     with the full force.
+// Each muscle is a cylinder (axis through its two defining points, radius half its width) that
+// selects the nodes it acts on, with a smooth fall-off toward its surface. F_max = stress x
+// width x thickness, spread over the selected nodes with weights proportional to nodal mass
+// times the fall-off (normalised to sum 1), so that the result hardly depends on the mesh
+// resolution.
+#pragma once
+
+#include <map>
+#include <sabiom/model.hpp>
+#include <sabiom/tissue.hpp>
+#include <string>
+#include <vector>
+
+namespace sabiom {
+
+enum class MuscleKind { Linear, Sphincter };
+[[nodiscard]] const char* to_string(MuscleKind kind);
+
+// The subject's left (+x) or right (-x); None for midline muscles.
+enum class Side { None, Left, Right };
+[[nodiscard]] const char* to_string(Side side);  // "", "L", "R"
+// Parses "L"/"left" or "R"/"right" (case-insensitive); throws sabiom::Error otherwise.
+[[nodiscard]] Side parse_side(const std::string& text);
+
+// A point given by landmarks: the mean of the named vertices on one surface, plus an offset.
+struct Anchor {
+  // Landmark vertex indices ("61") or landmark names ("cheilion_right"), at least one; resolved
+  // against the face when the rig is built.
+  std::vector<std::string> landmarks;
+  Vec3 offset_m = Vec3::Zero();  // in the face's frame [m]
+  Surface surface = Surface::Skin;
+};
+
+// One muscle as the rig file describes it (right-side anchors for a mirrored pair).
+struct MuscleSpec {
+  std::string name;  // base name, e.g. "zygomaticus_major" or "orbicularis_oris.upper"
+  MuscleKind kind = MuscleKind::Linear;
+  // Sides to make: {None} for a midline muscle; {Right, Left} for a pair, whose anchors are
+  // given for `anchor_side` and mirrored (x reflected) for the other.
+  std::vector<Side> sides;
+  Side anchor_side = Side::Right;
+  Anchor a;  // linear: origin (default surface bone); sphincter: first axis point
+  Anchor b;  // linear: insertion (default skin); sphincter: second axis point
+  Anchor centre;  // sphincter: the point its nodes are pulled toward
+  double width_m = 0, thickness_m = 0;  // cross-section [m]
+  double radius_m = 0;                  // cylinder radius (default width / 2) [m]
+  double extend_m = 0;  // the cylinder goes on this far past the insertion (linear) or past
+                        // both axis points (sphincter), with the force fading to zero [m]
+  // Linear muscles: the force share along the axis is (u / L)^profile_power, u the distance
+  // from the origin along the axis, L the origin-insertion length: largest at the insertion,
+  // zero at the origin (1: linear; larger: concentrated near the insertion).
+  double profile_power = 1.0;
+  double stress_pa = 100e3;             // maximal active stress [Pa]
+  double tau_s = 0.026;                 // force dynamics (6) [s]
+  std::vector<Surface> surfaces;        // which surfaces it acts on (free nodes only)
+  std::string description;
+};
+
+struct RigSpec {
+  std::string source;  // file, for messages
+  std::string notes;
+  std::vector<MuscleSpec> muscles;
+};
+
+// Parses a rig file (JSON). Throws sabiom::Error naming the file, the muscle and the field when
+// malformed: missing or unknown field, bad kind or side, negative or zero width, ...
+[[nodiscard]] RigSpec load_rig_spec(const std::string& path);
+[[nodiscard]] RigSpec parse_rig_spec(const std::string& json_text, const std::string& source);
+
+// The data folder: $SABIOM_DATA_DIR if set, else the source tree's data/ when it exists, else the
+// installed share/sabiom.
+[[nodiscard]] std::string data_dir();
+// data_dir()/rig/default.json.
+[[nodiscard]] std::string default_rig_path();
+
+// A muscle fitted to a tissue.
+struct Muscle {
+  std::string name;  // e.g. "zygomaticus_major.L"
+  std::string base;  // e.g. "zygomaticus_major"
+  MuscleKind kind = MuscleKind::Linear;
+  Side side = Side::None;
+  // Linear: origin (fixed, on the bone) and insertion; sphincter: the two axis points.
+  Vec3 a = Vec3::Zero(), b = Vec3::Zero();
+  Vec3 centre = Vec3::Zero();  // sphincter
+  std::vector<int> a_vertices, b_vertices;  // the landmark vertices used (after mirroring)
+  double width_m = 0, thickness_m = 0, radius_m = 0, extend_m = 0, profile_power = 1;
+  double f_max_n = 0;  // stress x width x thickness [N]
+  MuscleLoad load;     // the nodes, weights and direction the engine uses
+  std::string description;
+};
+
+struct Rig {
+  std::string source;
+  std::string notes;
+  std::vector<Muscle> muscles;
+
+  // Index of the muscle named `name`, or -1.
+  [[nodiscard]] int find(const std::string& name) const;
+  // The muscles a name stands for: the muscle of that exact name, or the group of muscles whose
+  // names start with "name." (e.g. "zygomaticus_major" for both sides, "orbicularis_oris" for all
+  // its parts). Throws sabiom::Error listing the known names when none matches.
+  [[nodiscard]] std::vector<int> resolve(const std::string& name,
+                                         const std::string& context = "") const;
+  [[nodiscard]] std::vector<MuscleLoad> loads() const;
+  [[nodiscard]] std::vector<std::string> names() const;
+};
+
+// Mirror vertex of `vertex`: the landmark vertex nearest to its rest skin position with x
+// reflected.
+[[nodiscard]] int mirror_vertex(const Face& face, int vertex);
+
+// Fits the rig to the tissue. Throws sabiom::Error naming the rig file and the muscle when a
+// landmark is unknown for this face or a muscle selects no nodes.
+[[nodiscard]] Rig build_rig(const Tissue& tissue, const RigSpec& spec);
+// build_rig(tissue, load_rig_spec(default_rig_path())).
+[[nodiscard]] Rig default_rig(const Tissue& tissue);
+
+// Per-muscle force scales: 1 for a healthy muscle, 0 paralysed, s in (0, 1) weakened.
+struct Impairment {
+  std::vector<Side> paralysed_sides;
+  std::map<std::string, double> scale;  // muscle or group name -> force scale in [0, 1]
+};
+// The scale per rig muscle. Throws sabiom::Error for unknown names or scales outside [0, 1].
+[[nodiscard]] std::vector<double> muscle_scales(const Rig& rig, const Impairment& impairment);
+
+// Engine controls: input force u_k = activation_k x F_max_k x scale_k. Activations must lie in
+// [0, 1] (sabiom::Error otherwise); `scales` may be empty (all 1).
+[[nodiscard]] Controls make_controls(const Rig& rig, const std::vector<double>& activations,
+                                     const std::vector<double>& scales = {});
+
+}  // namespace sabiom

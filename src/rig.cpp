@@ -1,0 +1,556 @@
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <optional>
+#include <sabiom/error.hpp>
+#include <sabiom/rig.hpp>
+#include <set>
+#include <sstream>
+
+namespace sabiom {
+
+const char* to_string(MuscleKind kind) {
+  return kind == MuscleKind::Linear ? "linear" : "sphincter";
+}
+
+const char* to_string(Side side) {
+  switch (side) {
+    case Side::Left:
+      return "L";
+    case Side::Right:
+      return "R";
+    case Side::None:
+      break;
+  }
+  return "";
+}
+
+namespace {
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+using Json = nlohmann::json;
+
+std::string json_text(const Json& j) {
+  std::string s = j.dump();
+  if (s.size() > 60) s = s.substr(0, 57) + "...";
+  return s;
+}
+
+// Reads a rig file's fields with messages "FILE: muscle 'NAME': field 'F': what".
+struct Reader {
+  const std::string& source;
+  std::string context;  // "muscle 'X'" or "defaults"
+
+  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
+    std::string msg = context;
+    if (!field.empty()) msg += (msg.empty() ? "" : ": ") + std::string("field '") + field + "'";
+    throw file_error(source, msg + ": " + what);
+  }
+  const Json& require(const Json& obj, const std::string& field) const {
+    auto it = obj.find(field);
+    if (it == obj.end()) fail("", "missing field '" + field + "'");
+    return *it;
+  }
+  double number(const Json& v, const std::string& field) const {
+    if (!v.is_number()) fail(field, "expected a number, got " + json_text(v));
+    const double d = v.get<double>();
+    if (!std::isfinite(d)) fail(field, "not a finite number");
+    return d;
+  }
+  double positive(const Json& obj, const std::string& field, std::optional<double> fallback,
+                  bool allow_zero = false) const {
+    auto it = obj.find(field);
+    if (it == obj.end()) {
+      if (!fallback) fail("", "missing field '" + field + "'");
+      return *fallback;
+    }
+    const double d = number(*it, field);
+    if (allow_zero ? d < 0 : d <= 0) {
+      std::ostringstream s;
+      s << "must be " << (allow_zero ? ">= 0" : "> 0") << ", got " << d;
+      fail(field, s.str());
+    }
+    return d;
+  }
+  std::string string(const Json& v, const std::string& field) const {
+    if (!v.is_string()) fail(field, "expected a string, got " + json_text(v));
+    return v.get<std::string>();
+  }
+  void only(const Json& obj, std::initializer_list<const char*> allowed) const {
+    for (const auto& [key, value] : obj.items()) {
+      (void)value;
+      if (std::none_of(allowed.begin(), allowed.end(), [&](const char* a) { return key == a; })) {
+        std::string list;
+        for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+        fail("", "unknown field '" + key + "' (known: " + list + ")");
+      }
+    }
+  }
+
+  Surface surface(const Json& v, const std::string& field) const {
+    const std::string s = lower(string(v, field));
+    if (s == "skin") return Surface::Skin;
+    if (s == "fascia") return Surface::Fascia;
+    if (s == "bone") return Surface::Bone;
+    fail(field, "unknown surface '" + s + "' (skin, fascia or bone)");
+  }
+
+  std::string landmark(const Json& v, const std::string& field) const {
+    if (v.is_number_integer()) return std::to_string(v.get<long long>());
+    if (v.is_string() && !v.get<std::string>().empty()) return v.get<std::string>();
+    fail(field, "a landmark is a vertex index or a landmark name, got " + json_text(v));
+  }
+
+  // An anchor: 61, "cheilion_right", or {"landmark": 61 | "landmarks": [13, 14],
+  // "offset_mm": [x, y, z], "surface": "bone"}.
+  Anchor anchor(const Json& v, const std::string& field, Surface default_surface) const {
+    Anchor a;
+    a.surface = default_surface;
+    if (!v.is_object()) {
+      a.landmarks.push_back(landmark(v, field));
+      return a;
+    }
+    Reader sub{source, context + ": " + field};
+    sub.only(v, {"landmark", "landmarks", "offset_mm", "surface"});
+    if (v.contains("landmark") == v.contains("landmarks"))
+      sub.fail("", "give exactly one of 'landmark' or 'landmarks'");
+    if (v.contains("landmark")) {
+      a.landmarks.push_back(sub.landmark(v["landmark"], "landmark"));
+    } else {
+      const Json& list = v["landmarks"];
+      if (!list.is_array() || list.empty())
+        sub.fail("landmarks", "expected a non-empty list, got " + json_text(list));
+      for (const Json& e : list) a.landmarks.push_back(sub.landmark(e, "landmarks"));
+    }
+    if (v.contains("offset_mm")) {
+      const Json& o = v["offset_mm"];
+      if (!o.is_array() || o.size() != 3)
+        sub.fail("offset_mm", "expected [x, y, z] in mm, got " + json_text(o));
+      for (int k = 0; k < 3; ++k) a.offset_m[k] = sub.number(o[k], "offset_mm") * 1e-3;
+    }
+    if (v.contains("surface")) a.surface = sub.surface(v["surface"], "surface");
+    return a;
+  }
+};
+
+struct Defaults {
+  double stress_pa = 100e3;
+  double tau_s = 0.026;
+  std::optional<double> thickness_m;
+  std::optional<double> extend_factor;  // extend = this x radius, when a muscle gives none
+  double profile_power = 1.0;
+};
+
+MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t index,
+                        const Defaults& d) {
+  Reader r{source, "muscle " + std::to_string(index)};
+  if (!j.is_object()) r.fail("", "expected an object, got " + json_text(j));
+  MuscleSpec m;
+  m.name = r.string(r.require(j, "name"), "name");
+  if (m.name.empty()) r.fail("name", "must not be empty");
+  for (char c : m.name) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.' || c == '-'))
+      r.fail("name", "'" + m.name + "': use letters, digits, '_', '-' and '.'");
+  }
+  r.context = "muscle '" + m.name + "'";
+  r.only(j, {"name", "kind", "side", "anchor_side", "description", "origin", "insertion", "axis",
+             "centre", "width_mm", "thickness_mm", "radius_mm", "extend_mm", "stress_kpa",
+             "tau_ms", "surfaces", "profile_power"});
+  const std::string kind = lower(r.string(r.require(j, "kind"), "kind"));
+  if (kind == "linear") {
+    m.kind = MuscleKind::Linear;
+  } else if (kind == "sphincter") {
+    m.kind = MuscleKind::Sphincter;
+  } else {
+    r.fail("kind", "unknown kind '" + kind + "' (linear or sphincter)");
+  }
+  const std::string side = lower(r.string(r.require(j, "side"), "side"));
+  if (side == "both") {
+    m.sides = {Side::Right, Side::Left};
+  } else if (side == "none" || side == "midline") {
+    m.sides = {Side::None};
+  } else if (side == "l" || side == "left") {
+    m.sides = {Side::Left};
+  } else if (side == "r" || side == "right") {
+    m.sides = {Side::Right};
+  } else {
+    r.fail("side", "unknown side '" + side + "' (both, L, R or none)");
+  }
+  m.anchor_side = Side::Right;
+  if (j.contains("anchor_side")) {
+    const std::string as = lower(r.string(j["anchor_side"], "anchor_side"));
+    if (as == "l" || as == "left") {
+      m.anchor_side = Side::Left;
+    } else if (as == "r" || as == "right") {
+      m.anchor_side = Side::Right;
+    } else {
+      r.fail("anchor_side", "unknown side '" + as + "' (L or R)");
+    }
+  }
+  if (m.sides.size() == 1 && m.sides[0] != Side::None) m.anchor_side = m.sides[0];
+  if (j.contains("description")) m.description = r.string(j["description"], "description");
+  if (m.kind == MuscleKind::Linear) {
+    if (j.contains("axis") || j.contains("centre"))
+      r.fail(j.contains("axis") ? "axis" : "centre", "only for a sphincter");
+    m.a = r.anchor(r.require(j, "origin"), "origin", Surface::Bone);
+    m.b = r.anchor(r.require(j, "insertion"), "insertion", Surface::Skin);
+  } else {
+    if (j.contains("origin") || j.contains("insertion"))
+      r.fail(j.contains("origin") ? "origin" : "insertion",
+             "a sphincter has no origin or insertion: give 'axis' and 'centre'");
+    const Json& axis = r.require(j, "axis");
+    if (!axis.is_array() || axis.size() != 2)
+      r.fail("axis", "expected two anchors [a, b], got " + json_text(axis));
+    m.a = r.anchor(axis[0], "axis", Surface::Skin);
+    m.b = r.anchor(axis[1], "axis", Surface::Skin);
+    m.centre = r.anchor(r.require(j, "centre"), "centre", Surface::Skin);
+  }
+  m.width_m = r.positive(j, "width_mm", std::nullopt) * 1e-3;
+  m.thickness_m =
+      r.positive(j, "thickness_mm",
+                 d.thickness_m ? std::optional<double>(*d.thickness_m * 1e3) : std::nullopt) *
+      1e-3;
+  m.radius_m = r.positive(j, "radius_mm", m.width_m * 0.5e3) * 1e-3;
+  m.extend_m = r.positive(j, "extend_mm", d.extend_factor.value_or(1.0) * m.radius_m * 1e3, true) *
+               1e-3;
+  m.profile_power = r.positive(j, "profile_power", d.profile_power);
+  m.stress_pa = r.positive(j, "stress_kpa", d.stress_pa * 1e-3) * 1e3;
+  m.tau_s = r.positive(j, "tau_ms", d.tau_s * 1e3) * 1e-3;
+  if (j.contains("surfaces")) {
+    const Json& s = j["surfaces"];
+    if (!s.is_array() || s.empty())
+      r.fail("surfaces", "expected a non-empty list of skin, fascia, bone");
+    for (const Json& e : s) m.surfaces.push_back(r.surface(e, "surfaces"));
+    if (m.kind == MuscleKind::Linear &&
+        std::find(m.surfaces.begin(), m.surfaces.end(), Surface::Bone) != m.surfaces.end())
+      r.fail("surfaces", "a linear (cutaneous) muscle acts on skin and fascia only, not bone");
+  } else if (m.kind == MuscleKind::Linear) {
+    m.surfaces = {Surface::Skin, Surface::Fascia};
+  } else {
+    m.surfaces = {Surface::Skin, Surface::Fascia, Surface::Bone};
+  }
+  return m;
+}
+
+}  // namespace
+
+Side parse_side(const std::string& text) {
+  const std::string s = lower(text);
+  if (s == "l" || s == "left") return Side::Left;
+  if (s == "r" || s == "right") return Side::Right;
+  throw Error("unknown side '" + text + "' (L or R: the subject's left or right)");
+}
+
+RigSpec parse_rig_spec(const std::string& text, const std::string& source) {
+  Json j;
+  try {
+    j = Json::parse(text);
+  } catch (const Json::parse_error& e) {
+    throw file_error(source, std::string("not valid JSON: ") + e.what());
+  }
+  Reader r{source, ""};
+  if (!j.is_object()) r.fail("", "a rig file is a JSON object with a 'muscles' list");
+  r.only(j, {"format", "version", "notes", "defaults", "muscles"});
+  if (j.contains("format") && j["format"] != "sabiom-rig")
+    r.fail("format", "expected \"sabiom-rig\", got " + json_text(j["format"]));
+  RigSpec spec;
+  spec.source = source;
+  if (j.contains("notes")) {
+    const Json& n = j["notes"];
+    if (n.is_string()) {
+      spec.notes = n.get<std::string>();
+    } else if (n.is_array()) {
+      for (const Json& line : n) spec.notes += r.string(line, "notes") + "\n";
+    } else {
+      r.fail("notes", "expected a string or a list of strings");
+    }
+  }
+  Defaults d;
+  if (j.contains("defaults")) {
+    const Json& dj = j["defaults"];
+    Reader dr{source, "defaults"};
+    if (!dj.is_object()) dr.fail("", "expected an object");
+    dr.only(dj, {"stress_kpa", "tau_ms", "thickness_mm", "extend_radii", "profile_power"});
+    d.profile_power = dr.positive(dj, "profile_power", 1.0);
+    d.stress_pa = dr.positive(dj, "stress_kpa", 100.0) * 1e3;
+    d.tau_s = dr.positive(dj, "tau_ms", 26.0) * 1e-3;
+    if (dj.contains("thickness_mm")) d.thickness_m = dr.positive(dj, "thickness_mm", {}) * 1e-3;
+    if (dj.contains("extend_radii")) d.extend_factor = dr.positive(dj, "extend_radii", {}, true);
+  }
+  const Json& muscles = r.require(j, "muscles");
+  if (!muscles.is_array() || muscles.empty()) r.fail("muscles", "expected a non-empty list");
+  std::set<std::string> names;
+  for (std::size_t k = 0; k < muscles.size(); ++k) {
+    MuscleSpec m = parse_muscle(muscles[k], source, k, d);
+    for (Side s : m.sides) {
+      const std::string full = s == Side::None ? m.name : m.name + "." + to_string(s);
+      if (!names.insert(full).second)
+        throw file_error(source, "muscle '" + full + "' is defined twice");
+    }
+    spec.muscles.push_back(std::move(m));
+  }
+  return spec;
+}
+
+RigSpec load_rig_spec(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw file_error(path, "cannot open rig file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_rig_spec(ss.str(), path);
+}
+
+std::string data_dir() {
+  namespace fs = std::filesystem;
+  if (const char* env = std::getenv("SABIOM_DATA_DIR"); env && *env) return env;
+#ifdef SABIOM_SOURCE_DATA_DIR
+  if (fs::exists(fs::path(SABIOM_SOURCE_DATA_DIR) / "rig" / "default.json"))
+    return SABIOM_SOURCE_DATA_DIR;
+#endif
+#ifdef SABIOM_DATA_DIR
+  return SABIOM_DATA_DIR;
+#else
+  return "data";
+#endif
+}
+
+std::string default_rig_path() { return data_dir() + "/rig/default.json"; }
+
+// ---------------------------------------------------------------------------------------------
+
+int Rig::find(const std::string& name) const {
+  for (std::size_t k = 0; k < muscles.size(); ++k)
+    if (muscles[k].name == name) return static_cast<int>(k);
+  return -1;
+}
+
+std::vector<int> Rig::resolve(const std::string& name, const std::string& context) const {
+  std::vector<int> out;
+  if (const int k = find(name); k >= 0) return {k};
+  for (std::size_t k = 0; k < muscles.size(); ++k) {
+    const std::string& n = muscles[k].name;
+    if (n.size() > name.size() && n.compare(0, name.size(), name) == 0 && n[name.size()] == '.')
+      out.push_back(static_cast<int>(k));
+  }
+  if (out.empty()) {
+    std::string list;
+    std::set<std::string> bases;
+    for (const Muscle& m : muscles) bases.insert(m.base);
+    for (const std::string& b : bases) list += (list.empty() ? "" : ", ") + b;
+    throw Error((context.empty() ? "" : context + ": ") + "unknown muscle '" + name +
+                "' (the rig has: " + list + "; add .L or .R for one side)");
+  }
+  return out;
+}
+
+std::vector<MuscleLoad> Rig::loads() const {
+  std::vector<MuscleLoad> out;
+  out.reserve(muscles.size());
+  for (const Muscle& m : muscles) out.push_back(m.load);
+  return out;
+}
+
+std::vector<std::string> Rig::names() const {
+  std::vector<std::string> out;
+  for (const Muscle& m : muscles) out.push_back(m.name);
+  return out;
+}
+
+int mirror_vertex(const Face& face, int vertex) {
+  const Vec3& p = face.skin.positions.at(vertex);
+  const Vec3 q(-p.x(), p.y(), p.z());
+  int best = -1;
+  double bd = std::numeric_limits<double>::infinity();
+  const int n = face.landmark_vertices > 0 ? face.landmark_vertices : face.skin.num_vertices();
+  for (int v = 0; v < n; ++v) {
+    const double d = (face.skin.positions[v] - q).squaredNorm();
+    if (d < bd) {
+      bd = d;
+      best = v;
+    }
+  }
+  return best;
+}
+
+namespace {
+
+struct Fitted {
+  Vec3 point;
+  std::vector<int> vertices;
+};
+
+Fitted fit_anchor(const Tissue& t, const Anchor& a, bool mirror, const std::string& source,
+                  const std::string& where) {
+  Fitted f;
+  f.point.setZero();
+  const Face& face = t.face;
+  for (const std::string& ref : a.landmarks) {
+    int v = -1;
+    const bool digits =
+        !ref.empty() && std::all_of(ref.begin(), ref.end(), [](char c) { return std::isdigit(c); });
+    if (digits) {
+      const long long idx = std::atoll(ref.c_str());
+      if (ref.size() > 9 || idx >= face.landmark_vertices)
+        throw file_error(source, where + ": unknown landmark " + ref + " (the face has " +
+                                     std::to_string(face.landmark_vertices) +
+                                     " landmarks, 0.." +
+                                     std::to_string(face.landmark_vertices - 1) + ")");
+      v = static_cast<int>(idx);
+    } else {
+      auto it = face.landmarks.find(ref);
+      if (it == face.landmarks.end()) {
+        throw file_error(source, where + ": unknown landmark '" + ref +
+                                     "' (give a vertex index or a name the face defines)");
+      }
+      v = it->second;
+    }
+    if (mirror) v = mirror_vertex(face, v);
+    f.vertices.push_back(v);
+    f.point += t.rest[t.node(a.surface, v)];
+  }
+  f.point /= static_cast<double>(f.vertices.size());
+  Vec3 off = a.offset_m;
+  if (mirror) off.x() = -off.x();
+  f.point += off;
+  return f;
+}
+
+// Smooth fall-off from 1 at x = 0 to 0 at x = 1 (zero slope at both ends).
+double fade(double x) {
+  if (x <= 0) return 1;
+  if (x >= 1) return 0;
+  return 0.5 * (1 + std::cos(std::numbers::pi * x));
+}
+
+Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::string& source) {
+  Muscle m;
+  m.base = s.name;
+  m.side = side;
+  m.name = side == Side::None ? s.name : s.name + "." + to_string(side);
+  m.kind = s.kind;
+  m.description = s.description;
+  const bool mirror = side != Side::None && side != s.anchor_side;
+  const std::string where = "muscle '" + m.name + "'";
+  const bool lin = s.kind == MuscleKind::Linear;
+  const Fitted fa = fit_anchor(t, s.a, mirror, source, where + ": " + (lin ? "origin" : "axis"));
+  const Fitted fb = fit_anchor(t, s.b, mirror, source, where + ": " + (lin ? "insertion" : "axis"));
+  m.a = fa.point;
+  m.b = fb.point;
+  m.a_vertices = fa.vertices;
+  m.b_vertices = fb.vertices;
+  if (!lin) m.centre = fit_anchor(t, s.centre, mirror, source, where + ": centre").point;
+  m.width_m = s.width_m;
+  m.thickness_m = s.thickness_m;
+  m.radius_m = s.radius_m;
+  m.extend_m = s.extend_m;
+  m.profile_power = s.profile_power;
+  m.f_max_n = s.stress_pa * s.width_m * s.thickness_m;
+  const double L = (m.b - m.a).norm();
+  if (L < 1e-6) throw file_error(source, where + ": its two defining points coincide");
+  const Vec3 e = (m.b - m.a) / L;
+  MuscleLoad& load = m.load;
+  load.name = m.name;
+  load.tau_s = s.tau_s;
+  load.toward_point = true;
+  load.point = lin ? m.a : m.centre;
+  double sum = 0;
+  for (Surface surf : s.surfaces) {
+    for (int v = 0; v < t.n; ++v) {
+      const int i = t.node(surf, v);
+      if (t.fixed[i]) continue;
+      const Vec3 r = t.rest[i] - m.a;
+      const double u = r.dot(e);
+      const double rho = (r - u * e).norm();
+      if (rho >= m.radius_m) continue;
+      double axial = 0;
+      if (lin) {
+        if (u <= 0) continue;
+        axial = u <= L ? std::pow(u / L, s.profile_power) : (m.extend_m > 0 ? fade((u - L) / m.extend_m) : 0.0);
+      } else {
+        const double out = u < 0 ? -u : (u > L ? u - L : 0.0);
+        axial = out == 0 ? 1.0 : (m.extend_m > 0 ? fade(out / m.extend_m) : 0.0);
+      }
+      const double w = t.mass[i] * axial * fade(rho / m.radius_m);
+      if (!(w > 0)) continue;
+      if ((t.rest[i] - load.point).norm() < 1e-9) continue;
+      load.nodes.push_back(i);
+      load.weights.push_back(w);
+      sum += w;
+    }
+  }
+  if (load.nodes.empty() || !(sum > 0)) {
+    std::ostringstream msg;
+    msg << where << ": its cylinder (radius " << m.radius_m * 1e3 << " mm, length " << L * 1e3
+        << " mm) selects no free node of this tissue: widen it (radius_mm) or move its anchors";
+    throw file_error(source, msg.str());
+  }
+  for (double& w : load.weights) w /= sum;
+  return m;
+}
+
+}  // namespace
+
+Rig build_rig(const Tissue& tissue, const RigSpec& spec) {
+  Rig rig;
+  rig.source = spec.source;
+  rig.notes = spec.notes;
+  for (const MuscleSpec& s : spec.muscles) {
+    for (Side side : s.sides) rig.muscles.push_back(fit_muscle(tissue, s, side, spec.source));
+  }
+  return rig;
+}
+
+Rig default_rig(const Tissue& tissue) {
+  return build_rig(tissue, load_rig_spec(default_rig_path()));
+}
+
+std::vector<double> muscle_scales(const Rig& rig, const Impairment& imp) {
+  std::vector<double> scale(rig.muscles.size(), 1.0);
+  for (Side s : imp.paralysed_sides) {
+    if (s == Side::None) throw Error("paralysis: give a side, L or R");
+    for (std::size_t k = 0; k < rig.muscles.size(); ++k)
+      if (rig.muscles[k].side == s) scale[k] = 0;
+  }
+  for (const auto& [name, value] : imp.scale) {
+    if (!(value >= 0 && value <= 1)) {
+      std::ostringstream msg;
+      msg << "weakness of '" << name << "' = " << value << ": a force scale lies in [0, 1]";
+      throw Error(msg.str());
+    }
+    for (int k : rig.resolve(name, "weakness")) scale[k] *= value;
+  }
+  return scale;
+}
+
+Controls make_controls(const Rig& rig, const std::vector<double>& activations,
+                       const std::vector<double>& scales) {
+  if (activations.size() != rig.muscles.size() ||
+      (!scales.empty() && scales.size() != rig.muscles.size())) {
+    throw Error("controls: " + std::to_string(activations.size()) + " activations for " +
+                std::to_string(rig.muscles.size()) + " muscles");
+  }
+  Controls c;
+  c.input_n.resize(activations.size());
+  for (std::size_t k = 0; k < activations.size(); ++k) {
+    const double a = activations[k];
+    if (!(a >= 0 && a <= 1)) {
+      std::ostringstream msg;
+      msg << "muscle " << rig.muscles[k].name << ": activation " << a << " outside [0, 1]";
+      throw Error(msg.str());
+    }
+    c.input_n[k] = a * rig.muscles[k].f_max_n * (scales.empty() ? 1.0 : scales[k]);
+  }
+  return c;
+}
+
+}  // namespace sabiom
