@@ -1,12 +1,12 @@
 // Google Benchmark: force evaluation and one step of each integrator at subdivision levels 0-3.
 //   build/bench/sabiom_bench --benchmark_filter=... (figures in docs/BENCHMARKS.md)
 #include <benchmark/benchmark.h>
-#include <sabiom/face.hpp>
-#include <sabiom/forces.hpp>
-#include <sabiom/simulator.hpp>
 
 #include <map>
 #include <memory>
+#include <sabiom/face.hpp>
+#include <sabiom/forces.hpp>
+#include <sabiom/simulator.hpp>
 
 namespace {
 
@@ -90,9 +90,7 @@ void BM_Step(benchmark::State& st) {
                               static_cast<double>(sim.profile().steps);
 }
 // (level, integrator): explicit ones at 2e-5 s, backward Euler at 1/60 s, static per solve.
-BENCHMARK(BM_Step)
-    ->ArgsProduct({{0, 1, 2, 3}, {0, 1, 2}})
-    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Step)->ArgsProduct({{0, 1, 2, 3}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Step)->ArgsProduct({{0, 1}, {3}})->Unit(benchmark::kMillisecond)->Iterations(3);
 
 }  // namespace

@@ -77,7 +77,7 @@ Expression parse_expression(const std::string& text, const std::string& source) 
     throw file_error(source, "an expression file is a JSON object with an 'activations' object");
   for (const auto& [key, value] : j.items()) {
     (void)value;
-    static const char* known[] = {"format",     "name",          "description", "duration_s",
+    static const char* known[] = {"format",        "name",        "description", "duration_s",
                                   "interpolation", "activations", "notes"};
     if (std::none_of(std::begin(known), std::end(known), [&](const char* k) { return key == k; }))
       throw file_error(source, "unknown field '" + key +
@@ -87,8 +87,8 @@ Expression parse_expression(const std::string& text, const std::string& source) 
   Expression e;
   e.source = source;
   if (j.contains("format") && j["format"] != "sabiom-expression")
-    throw file_error(source, "field 'format': expected \"sabiom-expression\", got " +
-                                 short_json(j["format"]));
+    throw file_error(
+        source, "field 'format': expected \"sabiom-expression\", got " + short_json(j["format"]));
   if (j.contains("name")) {
     if (!j["name"].is_string()) throw file_error(source, "field 'name': expected a string");
     e.name = j["name"].get<std::string>();
@@ -140,8 +140,9 @@ Expression parse_expression(const std::string& text, const std::string& source) 
           f.t_s = finite_number(key["t_s"], source, kw + ": t_s");
           f.activation = activation_value(key["activation"], source, kw);
         } else {
-          throw file_error(source, kw + ": expected [t_s, activation] or {\"t_s\": .., "
-                                        "\"activation\": ..}, got " +
+          throw file_error(source, kw +
+                                       ": expected [t_s, activation] or {\"t_s\": .., "
+                                       "\"activation\": ..}, got " +
                                        short_json(key));
         }
         if (f.t_s < 0) throw file_error(source, kw + ": time must be >= 0");
@@ -189,7 +190,7 @@ std::string find_expression(const std::string& name) {
   namespace fs = std::filesystem;
   const bool looks_like_path = name.find('/') != std::string::npos ||
                                (name.size() > 5 && name.substr(name.size() - 5) == ".json");
-  if (looks_like_path || fs::exists(name)) {
+  if (looks_like_path || fs::is_regular_file(name)) {
     if (!fs::exists(name)) throw file_error(name, "expression file not found");
     return name;
   }
@@ -220,11 +221,10 @@ void Timeline::set_constant(const Rig& rig, const std::string& name, double a) {
   n_ = rig.muscles.size();
   const std::vector<int> ks = rig.resolve(name, "--activate");
   for (Bound& b : bound_) {  // remove these muscles from earlier tracks
-    b.muscles.erase(std::remove_if(b.muscles.begin(), b.muscles.end(),
-                                   [&](int k) {
-                                     return std::find(ks.begin(), ks.end(), k) != ks.end();
-                                   }),
-                    b.muscles.end());
+    b.muscles.erase(
+        std::remove_if(b.muscles.begin(), b.muscles.end(),
+                       [&](int k) { return std::find(ks.begin(), ks.end(), k) != ks.end(); }),
+        b.muscles.end());
   }
   Bound b;
   b.track.muscle = name;
@@ -247,6 +247,24 @@ double Timeline::last_key_s() const {
   for (const Bound& b : bound_)
     if (!b.track.keys.empty()) t = std::max(t, b.track.keys.back().t_s);
   return t;
+}
+
+StepStats solve_static_ramped(Simulator& sim, State& state, const Controls& target,
+                              int increments) {
+  const std::size_t n = target.input_n.size();
+  if (state.muscle.size() != n) throw Error("solve_static_ramped: controls do not match the state");
+  std::vector<double> from(n);
+  for (std::size_t k = 0; k < n; ++k) from[k] = state.muscle[k].force_n;
+  StepStats st;
+  const int inc = std::max(1, increments);
+  for (int s = 1; s <= inc; ++s) {
+    Controls c;
+    c.input_n.resize(n);
+    const double u = static_cast<double>(s) / inc;
+    for (std::size_t k = 0; k < n; ++k) c.input_n[k] = from[k] + u * (target.input_n[k] - from[k]);
+    st = sim.solve_static(state, c);
+  }
+  return st;
 }
 
 std::pair<std::string, double> parse_assignment(const std::string& text,

@@ -1,3 +1,5 @@
+#include <omp.h>
+
 #include <cmath>
 #include <sabiom/forces.hpp>
 
@@ -49,7 +51,8 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
   // fixed order, so the result is bit-identical for any number of threads.
   std::vector<Vec3> fs(S);
   std::vector<double> es(out.energy ? S : 0);
-#pragma omp parallel for schedule(static) if (S > 4096)
+  const int threads = m.options().threads > 0 ? m.options().threads : omp_get_max_threads();
+#pragma omp parallel for schedule(static) num_threads(threads) if (S > 4096)
   for (int k = 0; k < S; ++k) {
     const Spring& s = springs[k];
     const Vec3 d = node(x, s.i) - node(x, s.j);
@@ -60,7 +63,7 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
   }
   const int N = m.num_nodes();
   Eigen::VectorXd& f = *out.force;
-#pragma omp parallel for schedule(static) if (N > 4096)
+#pragma omp parallel for schedule(static) num_threads(threads) if (N > 4096)
   for (int i = 0; i < N; ++i) {
     Vec3 sum = Vec3::Zero();
     for (int q = m.incidence_start[i]; q < m.incidence_start[i + 1]; ++q) {
@@ -306,6 +309,27 @@ void add_lip_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutpu
   if (out.energy) *out.energy += energy;
 }
 
+void add_skull_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  if (!m.options().skull) return;
+  const Tissue& t = m.tissue();
+  double energy = 0;
+  for (int i = 0; i < t.num_nodes(); ++i) {
+    if (!m.has_skull[i]) continue;
+    const double h = height_above_bone(m, x, i);
+    const Vec3& n = t.bone_normal[i % t.n];
+    const double k = m.skull_stiffness[i];
+    if (h < 0) {
+      out.force->segment<3>(3 * i) -= k * h * n;
+      energy += 0.5 * k * h * h;
+    }
+    if (out.jacobian && (h < 0 || out.isotropic)) {
+      add_block(*out.jacobian, i, i,
+                out.isotropic ? Mat3(-k * Mat3::Identity()) : Mat3(-k * n * n.transpose()));
+    }
+  }
+  if (out.energy) *out.energy += energy;
+}
+
 double height_above_bone(const Model& m, const Eigen::VectorXd& x, int i) {
   const Tissue& t = m.tissue();
   const int v = i % t.n;
@@ -346,14 +370,16 @@ int project_constraints(const Model& m, Eigen::VectorXd& x, Eigen::VectorXd* v, 
       const Vec3& n = m.lip_normal[k];
       const double g = (node(x, u) - node(x, l)).dot(n);
       if (g >= 0) continue;
-      const double wu = t.fixed[u] ? 0.0 : 1.0, wl = t.fixed[l] ? 0.0 : 1.0;
+      // Inverse-mass weights: the lighter node moves more, momentum is kept.
+      const double wu = t.fixed[u] ? 0.0 : 1.0 / t.mass[u];
+      const double wl = t.fixed[l] ? 0.0 : 1.0 / t.mass[l];
       if (wu + wl == 0) continue;
       x.segment<3>(3 * u) -= (wu / (wu + wl)) * g * n;
       x.segment<3>(3 * l) += (wl / (wu + wl)) * g * n;
       if (v) {
         const double vu = v->segment<3>(3 * u).dot(n), vl = v->segment<3>(3 * l).dot(n);
-        if (vu - vl < 0) {  // approaching: both take the common normal velocity
-          const double vm = (wu * vu + wl * vl) / (wu + wl);
+        if (vu - vl < 0) {  // approaching: an inelastic impact, both take the common velocity
+          const double vm = (wl * vu + wu * vl) / (wu + wl);
           if (wu > 0) v->segment<3>(3 * u) += (vm - vu) * n;
           if (wl > 0) v->segment<3>(3 * l) += (vm - vl) * n;
         }
@@ -372,6 +398,7 @@ double potential_energy(const Model& m, const Eigen::VectorXd& x) {
   add_volume_forces(m, x, out);
   add_restoration_forces(m, x, out);
   add_lip_contact_forces(m, x, out);
+  add_skull_contact_forces(m, x, out);
   return e;
 }
 

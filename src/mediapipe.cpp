@@ -1,8 +1,8 @@
+#include <charconv>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <charconv>
 #include <sabiom/error.hpp>
 #include <sabiom/mediapipe.hpp>
 #include <sabiom/protobuf.hpp>
@@ -140,7 +140,8 @@ TriMesh load_canonical_mesh(const std::string& package_dir) {
   if (!fs::exists(loader)) throw file_error(loader.string(), "missing" + hint);
   if (!fs::exists(data)) throw file_error(data.string(), "missing" + hint);
   const std::string js = read_text(loader);
-  // {"filename": "/third_party/.../geometry_pipeline_metadata_landmarks.binarypb", "start": N, "end": M}
+  // {"filename": "/third_party/.../geometry_pipeline_metadata_landmarks.binarypb", "start": N,
+  // "end": M}
   auto number_after = [&](std::size_t from, const char* key, unsigned long long& value) {
     const std::size_t k = js.find(key, from);
     if (k == std::string::npos || k > from + 200) return false;
@@ -163,12 +164,11 @@ TriMesh load_canonical_mesh(const std::string& package_dir) {
   const auto size = fs::file_size(data, ec);
   if (ec) throw file_error(data.string(), "cannot read its size: " + ec.message());
   if (end <= start || end > size) {
-    throw file_error(data.string(), "byte range " + std::to_string(start) + "-" +
-                                        std::to_string(end) +
-                                        " of the canonical mesh lies outside "
-                                        "the file (" +
-                                        std::to_string(size) +
-                                        " bytes): truncated or wrong version" + hint);
+    throw file_error(data.string(),
+                     "byte range " + std::to_string(start) + "-" + std::to_string(end) +
+                         " of the canonical mesh lies outside "
+                         "the file (" +
+                         std::to_string(size) + " bytes): truncated or wrong version" + hint);
   }
   std::ifstream in(data, std::ios::binary);
   if (!in) throw file_error(data.string(), "cannot open file");

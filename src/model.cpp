@@ -52,6 +52,9 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   check(o.stiffness_damping_s >= 0, "stiffness_damping_s", o.stiffness_damping_s, "must be >= 0");
   check(o.biphasic_strain > 0, "biphasic_strain", o.biphasic_strain, "must be > 0");
   check(o.biphasic_factor >= 1, "biphasic_factor", o.biphasic_factor, "must be >= 1");
+  check(o.skull_contact_factor > 0, "skull_contact_factor", o.skull_contact_factor, "must be > 0");
+  check(o.lip_contact_factor > 0, "lip_contact_factor", o.lip_contact_factor, "must be > 0");
+  check(o.threads >= 0, "threads", o.threads, "must be >= 0 (0: all cores)");
   check(o.newton_tolerance_n > 0, "newton_tolerance_n", o.newton_tolerance_n, "must be > 0");
   check(o.newton_max_iterations > 0, "newton_max_iterations", o.newton_max_iterations,
         "must be > 0");
@@ -147,6 +150,14 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
       }
     }
     lip_stiffness[k] = cnt ? o.lip_contact_factor * sum / cnt : 0.0;
+  }
+  skull_stiffness.assign(N, 0.0);
+  for (int i = 0; i < N; ++i) {
+    if (!has_skull[i]) continue;
+    double sum = 0;
+    for (int e = incidence_start[i]; e < incidence_start[i + 1]; ++e)
+      sum += t.springs[incidence_spring[e]].stiffness;
+    skull_stiffness[i] = o.skull_contact_factor * sum;
   }
 }
 

@@ -149,6 +149,7 @@ struct Defaults {
   std::optional<double> thickness_m;
   std::optional<double> extend_factor;  // extend = this x radius, when a muscle gives none
   double profile_power = 1.0;
+  double normal_fraction = 1.0;
 };
 
 MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t index,
@@ -164,8 +165,8 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
   }
   r.context = "muscle '" + m.name + "'";
   r.only(j, {"name", "kind", "side", "anchor_side", "description", "origin", "insertion", "axis",
-             "centre", "width_mm", "thickness_mm", "radius_mm", "extend_mm", "stress_kpa",
-             "tau_ms", "surfaces", "profile_power"});
+             "centre", "width_mm", "thickness_mm", "radius_mm", "extend_mm", "stress_kpa", "tau_ms",
+             "surfaces", "profile_power", "normal_fraction"});
   const std::string kind = lower(r.string(r.require(j, "kind"), "kind"));
   if (kind == "linear") {
     m.kind = MuscleKind::Linear;
@@ -221,9 +222,13 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
                  d.thickness_m ? std::optional<double>(*d.thickness_m * 1e3) : std::nullopt) *
       1e-3;
   m.radius_m = r.positive(j, "radius_mm", m.width_m * 0.5e3) * 1e-3;
-  m.extend_m = r.positive(j, "extend_mm", d.extend_factor.value_or(1.0) * m.radius_m * 1e3, true) *
-               1e-3;
+  m.extend_m =
+      r.positive(j, "extend_mm", d.extend_factor.value_or(1.0) * m.radius_m * 1e3, true) * 1e-3;
   m.profile_power = r.positive(j, "profile_power", d.profile_power);
+  m.normal_fraction = r.positive(j, "normal_fraction",
+                                 m.kind == MuscleKind::Linear ? d.normal_fraction : 1.0, true);
+  if (m.normal_fraction > 1)
+    r.fail("normal_fraction", "must lie in [0, 1], got " + std::to_string(m.normal_fraction));
   m.stress_pa = r.positive(j, "stress_kpa", d.stress_pa * 1e-3) * 1e3;
   m.tau_s = r.positive(j, "tau_ms", d.tau_s * 1e3) * 1e-3;
   if (j.contains("surfaces")) {
@@ -280,7 +285,10 @@ RigSpec parse_rig_spec(const std::string& text, const std::string& source) {
     const Json& dj = j["defaults"];
     Reader dr{source, "defaults"};
     if (!dj.is_object()) dr.fail("", "expected an object");
-    dr.only(dj, {"stress_kpa", "tau_ms", "thickness_mm", "extend_radii", "profile_power"});
+    dr.only(dj, {"stress_kpa", "tau_ms", "thickness_mm", "extend_radii", "profile_power",
+                 "normal_fraction"});
+    d.normal_fraction = dr.positive(dj, "normal_fraction", 1.0, true);
+    if (d.normal_fraction > 1) dr.fail("normal_fraction", "must lie in [0, 1]");
     d.profile_power = dr.positive(dj, "profile_power", 1.0);
     d.stress_pa = dr.positive(dj, "stress_kpa", 100.0) * 1e3;
     d.tau_s = dr.positive(dj, "tau_ms", 26.0) * 1e-3;
@@ -402,8 +410,7 @@ Fitted fit_anchor(const Tissue& t, const Anchor& a, bool mirror, const std::stri
       const long long idx = std::atoll(ref.c_str());
       if (ref.size() > 9 || idx >= face.landmark_vertices)
         throw file_error(source, where + ": unknown landmark " + ref + " (the face has " +
-                                     std::to_string(face.landmark_vertices) +
-                                     " landmarks, 0.." +
+                                     std::to_string(face.landmark_vertices) + " landmarks, 0.." +
                                      std::to_string(face.landmark_vertices - 1) + ")");
       v = static_cast<int>(idx);
     } else {
@@ -432,7 +439,8 @@ double fade(double x) {
   return 0.5 * (1 + std::cos(std::numbers::pi * x));
 }
 
-Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::string& source) {
+Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::string& source,
+                  const std::vector<Vec3>& skin_normals) {
   Muscle m;
   m.base = s.name;
   m.side = side;
@@ -454,6 +462,7 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
   m.radius_m = s.radius_m;
   m.extend_m = s.extend_m;
   m.profile_power = s.profile_power;
+  m.normal_fraction = s.normal_fraction;
   m.f_max_n = s.stress_pa * s.width_m * s.thickness_m;
   const double L = (m.b - m.a).norm();
   if (L < 1e-6) throw file_error(source, where + ": its two defining points coincide");
@@ -475,10 +484,16 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
       double axial = 0;
       if (lin) {
         if (u <= 0) continue;
-        axial = u <= L ? std::pow(u / L, s.profile_power) : (m.extend_m > 0 ? fade((u - L) / m.extend_m) : 0.0);
+        axial = u <= L ? std::pow(u / L, s.profile_power)
+                       : (m.extend_m > 0 ? fade((u - L) / m.extend_m) : 0.0);
       } else {
-        const double out = u < 0 ? -u : (u > L ? u - L : 0.0);
-        axial = out == 0 ? 1.0 : (m.extend_m > 0 ? fade(out / m.extend_m) : 0.0);
+        // Full force along the axis, fading over `extend` centred on each axis point (0.5 there),
+        // so that two parts meeting at a point (the quadrants at the midline and the corners)
+        // add up to the full force where they overlap.
+        const double E = m.extend_m;
+        const double out = std::max({0.5 * E - u, u - (L - 0.5 * E), 0.0});
+        if (E > 0 ? out >= E : (u < 0 || u > L)) continue;
+        axial = E > 0 ? fade(out / E) : 1.0;
       }
       const double w = t.mass[i] * axial * fade(rho / m.radius_m);
       if (!(w > 0)) continue;
@@ -486,6 +501,12 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
       load.nodes.push_back(i);
       load.weights.push_back(w);
       sum += w;
+      if (s.normal_fraction < 1) {
+        const Vec3& nrm = skin_normals[v];
+        Vec3 d = load.point - t.rest[i];
+        d -= (1 - s.normal_fraction) * d.dot(nrm) * nrm;
+        load.directions.push_back(d.norm() > 1e-12 ? Vec3(d.normalized()) : Vec3::Zero());
+      }
     }
   }
   if (load.nodes.empty() || !(sum > 0)) {
@@ -495,6 +516,7 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
     throw file_error(source, msg.str());
   }
   for (double& w : load.weights) w /= sum;
+  load.toward_point = s.normal_fraction >= 1;
   return m;
 }
 
@@ -504,8 +526,11 @@ Rig build_rig(const Tissue& tissue, const RigSpec& spec) {
   Rig rig;
   rig.source = spec.source;
   rig.notes = spec.notes;
+  const std::vector<Vec3> normals = vertex_normals(
+      std::vector<Vec3>(tissue.rest.begin(), tissue.rest.begin() + tissue.n), tissue.triangles);
   for (const MuscleSpec& s : spec.muscles) {
-    for (Side side : s.sides) rig.muscles.push_back(fit_muscle(tissue, s, side, spec.source));
+    for (Side side : s.sides)
+      rig.muscles.push_back(fit_muscle(tissue, s, side, spec.source, normals));
   }
   return rig;
 }

@@ -1,4 +1,3 @@
-#include <omp.h>
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Sparse>
@@ -111,7 +110,10 @@ void check_state(const Model& m, const State& prev, const State& s, double& acc)
     msg << "simulation blew up at step " << s.step << " (t = " << s.time_s << " s): node " << node
         << " (" << surface_name(node / t.n) << " vertex " << node % t.n << ") " << what
         << "; the last good state (t = " << prev.time_s << " s) is kept. Remedy: a smaller time "
-        << "step (now " << o.time_step_s << " s) or the implicit integrator (backward-euler)";
+        << "step (now " << o.time_step_s << " s)"
+        << (o.integrator == Integrator::SymplecticEuler || o.integrator == Integrator::RK4
+                ? " or the implicit integrator (backward-euler)"
+                : ", smaller loads, or the tangent system matrix");
     throw SimulationError(msg.str(), s.step, s.time_s, node);
   };
   double ke = 0;
@@ -175,7 +177,6 @@ StepStats Simulator::step(State& state, const Controls& controls) {
     }
   }
   if (o.integrator == Integrator::Static) return solve_static(state, controls);
-  if (o.threads > 0) omp_set_num_threads(o.threads);
   Ctx c{m, profile_};
   const Tissue& t = m.tissue();
   const int N = t.num_nodes();
@@ -252,6 +253,11 @@ StepStats Simulator::solve_static(State& state, const Controls& controls) {
   if (controls.input_n.size() != m.muscles().size()) {
     throw Error("controls hold " + std::to_string(controls.input_n.size()) +
                 " muscle inputs, the model has " + std::to_string(m.muscles().size()) + " muscles");
+  }
+  for (std::size_t k = 0; k < controls.input_n.size(); ++k) {
+    if (!std::isfinite(controls.input_n[k])) {
+      throw Error("muscle " + m.muscles()[k].name + ": input force is not finite");
+    }
   }
   State next = state;
   next.step = state.step + 1;
@@ -387,7 +393,11 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   double phi = 0;
   double norm = evaluate(x, r, phi);
   int fresh = 0;  // iterations since the last factorisation
-  for (int it = 0; it < o.newton_max_iterations && norm >= o.newton_tolerance_n; ++it) {
+  // With the constant matrix a step does at most `constant_max_iterations` (the
+  // projective-dynamics trade: a step may end unconverged during fast motion and the iteration
+  // goes on from there in the next step, so a held pose still converges to its equilibrium).
+  const int max_it = constant ? o.constant_max_iterations : o.newton_max_iterations;
+  for (int it = 0; it < max_it && (norm >= o.newton_tolerance_n || (inertia && it == 0)); ++it) {
     stats.iterations = it + 1;
     for (int q = 0; q < nf; ++q) rf.segment<3>(3 * q) = r.segment<3>(3 * m.free_nodes[q]);
     Eigen::VectorXd dx;

@@ -21,5 +21,7 @@ struct FaceArgs {
 // Each returns the command's exit code when it runs.
 void add_info(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_tissue(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_muscles(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 
 }  // namespace sabiom::cli

@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
   auto set_run = [&run](std::function<int()> f) { run = std::move(f); };
   sabiom::cli::add_info(app, set_run);
   sabiom::cli::add_tissue(app, set_run);
+  sabiom::cli::add_muscles(app, set_run);
+  sabiom::cli::add_simulate(app, set_run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

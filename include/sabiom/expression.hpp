@@ -5,6 +5,7 @@
 
 #include <map>
 #include <sabiom/rig.hpp>
+#include <sabiom/simulator.hpp>
 #include <string>
 #include <vector>
 
@@ -33,7 +34,7 @@ struct Track {
 struct Expression {
   std::string name;
   std::string description;
-  std::string source;  // file, for messages
+  std::string source;       // file, for messages
   double duration_s = 1.0;  // default length of a simulation
   Interpolation interpolation = Interpolation::Smoothstep;
   std::vector<Track> tracks;
@@ -59,7 +60,9 @@ class Timeline {
   Timeline(const Rig& rig, const Expression& expression);
   // Sets muscle (or group) `name` to a constant activation from t = 0, replacing its track.
   void set_constant(const Rig& rig, const std::string& name, double activation);
-  [[nodiscard]] std::vector<double> at(double t_s) const;  // per rig muscle
+  // Per rig muscle; tracks that name the same muscle (e.g. "risorius" and "risorius.L") add
+  // up, clamped to 1.
+  [[nodiscard]] std::vector<double> at(double t_s) const;
   [[nodiscard]] double last_key_s() const;
 
  private:
@@ -72,8 +75,14 @@ class Timeline {
   Interpolation interpolation_ = Interpolation::Smoothstep;
 };
 
+// The static equilibrium under `target`, reached in `increments` equal load steps from the
+// muscle forces the state holds (continuation), each solve warm-started from the last: more
+// robust than one solve when skull contact engages. Returns the last solve's stats.
+StepStats solve_static_ramped(Simulator& sim, State& state, const Controls& target,
+                              int increments = 1);
+
 // Parses "NAME=VALUE" (for --activate and --weaken); throws sabiom::Error naming `option`.
 [[nodiscard]] std::pair<std::string, double> parse_assignment(const std::string& text,
-                                                             const std::string& option);
+                                                              const std::string& option);
 
 }  // namespace sabiom

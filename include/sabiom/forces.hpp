@@ -44,6 +44,10 @@ void add_damping_forces(const Model& m, const Eigen::VectorXd& x, const Eigen::V
 // the pair's rest direction from the lower to the upper lip (beyond the paper).
 void add_lip_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);
 
+// The skull inside the implicit and static solves: a one-sided penalty 0.5 k min(0, h)^2 on the
+// height above the bone (an exact projection follows at the end of each step).
+void add_skull_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);
+
 // s_i, equation (4): for nodes on or below the bone (height <= 0 above the bone plane under
 // them) cancels the normal component of `force` that points into the bone.
 void apply_skull_force_filter(const Model& m, const Eigen::VectorXd& x, Eigen::VectorXd& force);

@@ -53,6 +53,8 @@ enum class VolumeForm {
 enum class SystemMatrix {
   // The rest-shape matrix with isotropic spring blocks (as in projective dynamics), factorised
   // once and reused for every iteration and step; a line search keeps each iteration a descent.
+  // At most `constant_max_iterations` per step: fast, but a step can end unconverged
+  // (StepStats::converged false) during fast motion; held poses converge over the steps.
   Constant,
   // The tangent (Newton) matrix, refactorised when the reused one converges slowly.
   Tangent,
@@ -76,12 +78,14 @@ struct DynamicsOptions {
   double stiffness_damping_s = 0.0;  // optional Rayleigh stiffness damping [s]
   bool skull = true;                 // non-penetration (4)
   bool lip_contact = true;           // seam pairs may part but not cross
-  double lip_contact_factor = 20.0;  // penalty / mean skin spring stiffness at the pair [-]
+  double lip_contact_factor = 20.0;
+  double skull_contact_factor = 20.0;  // implicit skull penalty / node's spring stiffness [-]  //
+                                       // penalty / mean skin spring stiffness at the pair [-]
   // Newton (backward Euler, static): stop when the largest residual force is below this [N]
   SystemMatrix system_matrix = SystemMatrix::Constant;
   double newton_tolerance_n = 1e-5;
-  double newton_step_tolerance_m = 1e-8;  // ...or when an update moves no node more [m]
-  int newton_max_iterations = 60;
+  int newton_max_iterations = 100;
+  int constant_max_iterations = 30;  // per step, with SystemMatrix::Constant
   // Blow-up detection.
   double max_displacement_m = 0.05;   // from rest [m]
   double max_kinetic_energy_j = 1.0;  // [J]
@@ -109,6 +113,7 @@ class Model {
   // Skull: per node, the bone point and outward normal below it (bone vertex of the same
   // surface vertex); has_skull false for nodes without bone beneath (lips, bone nodes).
   std::vector<std::uint8_t> has_skull;
+  std::vector<double> skull_stiffness;  // per node, penalty in the implicit solves [N/m]
   // Lip contact: seam pair nodes and the direction from lower to upper lip.
   std::vector<std::pair<int, int>> lip_pairs;
   std::vector<Vec3> lip_normal;

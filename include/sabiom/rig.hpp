@@ -46,20 +46,28 @@ struct MuscleSpec {
   // given for `anchor_side` and mirrored (x reflected) for the other.
   std::vector<Side> sides;
   Side anchor_side = Side::Right;
-  Anchor a;  // linear: origin (default surface bone); sphincter: first axis point
-  Anchor b;  // linear: insertion (default skin); sphincter: second axis point
+  Anchor a;       // linear: origin (default surface bone); sphincter: first axis point
+  Anchor b;       // linear: insertion (default skin); sphincter: second axis point
   Anchor centre;  // sphincter: the point its nodes are pulled toward
   double width_m = 0, thickness_m = 0;  // cross-section [m]
   double radius_m = 0;                  // cylinder radius (default width / 2) [m]
-  double extend_m = 0;  // the cylinder goes on this far past the insertion (linear) or past
-                        // both axis points (sphincter), with the force fading to zero [m]
+  // Linear: the cylinder goes on this far past the insertion, the force fading from full at the
+  // insertion to zero. Sphincter: the force fades over this length centred on each axis point
+  // (half force at the point), so that parts that meet there sum to the full force [m].
+  double extend_m = 0;
   // Linear muscles: the force share along the axis is (u / L)^profile_power, u the distance
   // from the origin along the axis, L the origin-insertion length: largest at the insertion,
   // zero at the origin (1: linear; larger: concentrated near the insertion).
   double profile_power = 1.0;
-  double stress_pa = 100e3;             // maximal active stress [Pa]
-  double tau_s = 0.026;                 // force dynamics (6) [s]
-  std::vector<Surface> surfaces;        // which surfaces it acts on (free nodes only)
+  // How much of the pull's component along the skin normal is kept, in [0, 1]. 1: straight
+  // toward the origin (a chord through the tissue); below 1 the line of action at each node is
+  // tilted toward the skin's tangent plane (at rest), as for a muscle that lies along the face
+  // and wraps over it rather than cutting through it. The force then has a fixed direction per
+  // node (MuscleLoad::directions).
+  double normal_fraction = 1.0;
+  double stress_pa = 100e3;       // maximal active stress [Pa]
+  double tau_s = 0.026;           // force dynamics (6) [s]
+  std::vector<Surface> surfaces;  // which surfaces it acts on (free nodes only)
   std::string description;
 };
 
@@ -88,9 +96,10 @@ struct Muscle {
   Side side = Side::None;
   // Linear: origin (fixed, on the bone) and insertion; sphincter: the two axis points.
   Vec3 a = Vec3::Zero(), b = Vec3::Zero();
-  Vec3 centre = Vec3::Zero();  // sphincter
+  Vec3 centre = Vec3::Zero();               // sphincter
   std::vector<int> a_vertices, b_vertices;  // the landmark vertices used (after mirroring)
   double width_m = 0, thickness_m = 0, radius_m = 0, extend_m = 0, profile_power = 1;
+  double normal_fraction = 1;
   double f_max_n = 0;  // stress x width x thickness [N]
   MuscleLoad load;     // the nodes, weights and direction the engine uses
   std::string description;

@@ -62,9 +62,9 @@ struct TissueOptions {
   double normal_smoothing_radius_m = 8e-3;  // Gaussian radius for the offset directions [m]
   double depth_interpolation_power = 2.0;   // inverse-distance weighting exponent [-]
   double default_depth_m = 10e-3;           // when a face has no depth landmarks [m]
-  double min_depth_m = 1.5e-3;  // floor of the curvature limit [m]; the fold repair may go
-                                // thinner at sharp features (the mouth corners)
-  double max_depth_curvature = 0.7;         // depth <= this / curvature of the offset field [-]
+  double min_depth_m = 1.5e-3;       // floor of the curvature limit [m]; the fold repair may go
+                                     // thinner at sharp features (the mouth corners)
+  double max_depth_curvature = 0.7;  // depth <= this / curvature of the offset field [-]
   // Shares of each prism's volume given to its springs (edges, verticals, diagonals).
   double edge_share = 0.5, vertical_share = 0.3, diagonal_share = 0.2;
   bool hold_boundary = true;  // clamp all three surfaces on the face outline

@@ -1,0 +1,529 @@
+// `sabiom muscles` (the rig) and `sabiom simulate` (an expression over time, its apex summary).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sabiom/error.hpp>
+#include <sabiom/expression.hpp>
+#include <sabiom/measures.hpp>
+#include <sabiom/mesh_io.hpp>
+#include <sabiom/rig.hpp>
+#include <sabiom/simulator.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+
+namespace sabiom::cli {
+
+namespace {
+
+using Json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+std::string join(const std::vector<int>& v) {
+  std::string s;
+  for (int x : v) s += (s.empty() ? "" : "+") + std::to_string(x);
+  return s;
+}
+
+Json vec_mm(const Vec3& p) { return Json::array({p.x() * 1e3, p.y() * 1e3, p.z() * 1e3}); }
+
+std::vector<int> surface_counts(const Tissue& t, const MuscleLoad& load) {
+  std::vector<int> c(3, 0);
+  for (int i : load.nodes) ++c[i / t.n];
+  return c;
+}
+
+Json muscle_json(const Tissue& t, const Muscle& m) {
+  const bool lin = m.kind == MuscleKind::Linear;
+  const auto c = surface_counts(t, m.load);
+  Json j = {{"name", m.name},
+            {"base", m.base},
+            {"kind", to_string(m.kind)},
+            {"side", to_string(m.side)},
+            {"f_max_n", m.f_max_n},
+            {"width_mm", m.width_m * 1e3},
+            {"thickness_mm", m.thickness_m * 1e3},
+            {"radius_mm", m.radius_m * 1e3},
+            {"length_mm", (m.b - m.a).norm() * 1e3},
+            {"tau_ms", m.load.tau_s * 1e3},
+            {"nodes", m.load.nodes.size()},
+            {"nodes_per_surface", {{"skin", c[0]}, {"fascia", c[1]}, {"bone", c[2]}}}};
+  if (lin) {
+    j["origin"] = {{"landmarks", m.a_vertices}, {"position_mm", vec_mm(m.a)}};
+    j["insertion"] = {{"landmarks", m.b_vertices}, {"position_mm", vec_mm(m.b)}};
+  } else {
+    j["axis"] = Json::array({{{"landmarks", m.a_vertices}, {"position_mm", vec_mm(m.a)}},
+                             {{"landmarks", m.b_vertices}, {"position_mm", vec_mm(m.b)}}});
+    j["centre"] = {{"position_mm", vec_mm(m.centre)}};
+  }
+  if (!m.description.empty()) j["description"] = m.description;
+  return j;
+}
+
+void print_rig(const Tissue& t, const Rig& rig) {
+  std::printf("rig %s: %zu muscles on %s (level %d)\n", rig.source.c_str(), rig.muscles.size(),
+              t.face.source.c_str(), t.face.subdivision_level);
+  std::printf("%-44s %-9s %-4s %7s  %-24s %-24s %5s\n", "name", "kind", "side", "F_max_N",
+              "origin (landmarks)", "insertion (landmarks)", "nodes");
+  for (const Muscle& m : rig.muscles) {
+    const bool lin = m.kind == MuscleKind::Linear;
+    std::string a = lin ? join(m.a_vertices) : "axis " + join(m.a_vertices);
+    std::string b = lin ? join(m.b_vertices) : "to " + join(m.b_vertices);
+    std::printf("%-44s %-9s %-4s %7.2f  %-24s %-24s %5zu\n", m.name.c_str(), to_string(m.kind),
+                m.side == Side::None ? "-" : to_string(m.side), m.f_max_n, a.c_str(), b.c_str(),
+                m.load.nodes.size());
+  }
+}
+
+struct RigArgs {
+  std::string rig;
+  void add_to(CLI::App& app) {
+    app.add_option("--rig", rig, "Rig file (JSON); default: data/rig/default.json");
+  }
+  [[nodiscard]] Rig build(const Tissue& t) const {
+    return build_rig(t, load_rig_spec(rig.empty() ? default_rig_path() : rig));
+  }
+};
+
+// A stable explicit step for the explicit integrators: half the smallest sqrt(m / k) over the
+// free nodes, k the summed stiffness of the springs at the node plus its volume stiffness.
+double explicit_time_step(const Model& m) {
+  const Tissue& t = m.tissue();
+  std::vector<double> k(t.num_nodes(), 0.0);
+  for (const Spring& s : t.springs) {
+    k[s.i] += s.stiffness;
+    k[s.j] += s.stiffness;
+  }
+  for (std::size_t e = 0; e < t.prisms.size(); ++e) {
+    // volume stiffness ~ K A^2 / V per node
+    const Prism& p = t.prisms[e];
+    const double A = triangle_area(t.rest[p.nodes[0]], t.rest[p.nodes[1]], t.rest[p.nodes[2]]);
+    const double kv = m.k1_energy[e] * A * A / 9.0;
+    for (int q : p.nodes) k[q] += kv;
+  }
+  double dt = 1e-3;
+  for (int i = 0; i < t.num_nodes(); ++i) {
+    if (t.fixed[i] || k[i] <= 0) continue;
+    dt = std::min(dt, 0.5 * std::sqrt(t.mass[i] / k[i]));
+  }
+  return dt;
+}
+
+Json measures_json(const ApexMeasures& a) {
+  auto motion = [](const LandmarkMotion& m) {
+    return Json{{"landmark", m.landmark}, {"dx_mm", m.d_mm.x()},
+                {"dy_mm", m.d_mm.y()},    {"dz_mm", m.d_mm.z()},
+                {"norm_mm", m.norm_mm},   {"angle_above_lateral_deg", m.angle_deg}};
+  };
+  return {{"corner_right", motion(a.corner_right)},
+          {"corner_left", motion(a.corner_left)},
+          {"mouth_width",
+           {{"rest_mm", a.width_rest_mm},
+            {"apex_mm", a.width_mm},
+            {"change_mm", a.width_change_mm},
+            {"change_pct", a.width_change_pct}}},
+          {"lip_protrusion",
+           {{"upper_dz_mm", a.upper_lip_dz_mm},
+            {"lower_dz_mm", a.lower_lip_dz_mm},
+            {"upper_dy_mm", a.upper_lip_dy_mm},
+            {"lower_dy_mm", a.lower_lip_dy_mm}}},
+          {"lip_opening",
+           {{"mid_13_14_rest_mm", a.opening_mid_rest_mm},
+            {"mid_13_14_change_mm", a.opening_mid_change_mm},
+            {"left_311_402_rest_mm", a.opening_left_rest_mm},
+            {"left_311_402_change_mm", a.opening_left_change_mm},
+            {"right_81_178_rest_mm", a.opening_right_rest_mm},
+            {"right_81_178_change_mm", a.opening_right_change_mm}}},
+          {"upper_lip_rise",
+           {{"left_269_270_mm", a.upper_lip_rise_left_mm},
+            {"right_39_40_mm", a.upper_lip_rise_right_mm}}},
+          {"asymmetry",
+           {{"corner_mm", a.corner_asymmetry_mm},
+            {"corner_norm_difference_mm", a.corner_norm_difference_mm},
+            {"max_landmark_mm", a.max_asymmetry_mm},
+            {"max_landmark", a.max_asymmetry_landmark}}}};
+}
+
+void print_measures(const ApexMeasures& a) {
+  auto corner = [](const char* name, const LandmarkMotion& m) {
+    std::printf(
+        "  %-22s d = (%+.2f, %+.2f, %+.2f) mm, |d| = %.2f mm, path %.1f deg above lateral\n", name,
+        m.d_mm.x(), m.d_mm.y(), m.d_mm.z(), m.norm_mm, m.angle_deg);
+  };
+  corner("corner right (61)", a.corner_right);
+  corner("corner left (291)", a.corner_left);
+  std::printf("  %-22s %.2f -> %.2f mm (%+.2f mm, %+.1f %%)\n", "mouth width (61-291)",
+              a.width_rest_mm, a.width_mm, a.width_change_mm, a.width_change_pct);
+  std::printf("  %-22s upper (0) %+.2f mm, lower (17) %+.2f mm (rise: %+.2f, %+.2f mm)\n",
+              "lip protrusion (dz)", a.upper_lip_dz_mm, a.lower_lip_dz_mm, a.upper_lip_dy_mm,
+              a.lower_lip_dy_mm);
+  std::printf("  %-22s 13-14 %+.2f mm, left 311-402 %+.2f mm, right 81-178 %+.2f mm\n",
+              "lip opening", a.opening_mid_change_mm, a.opening_left_change_mm,
+              a.opening_right_change_mm);
+  std::printf("  %-22s left (269, 270) %+.2f mm, right (39, 40) %+.2f mm\n", "upper lip rise",
+              a.upper_lip_rise_left_mm, a.upper_lip_rise_right_mm);
+  std::printf("  %-22s corners %.2f mm (|d| left - right %+.2f mm), largest %.2f mm at %d\n",
+              "asymmetry", a.corner_asymmetry_mm, a.corner_norm_difference_mm, a.max_asymmetry_mm,
+              a.max_asymmetry_landmark);
+}
+
+void write_json(const std::string& path, const Json& j) {
+  std::ofstream out(path);
+  out << j.dump(2) << "\n";
+  if (!out) throw file_error(path, "cannot write");
+}
+
+struct SimulateArgs {
+  FaceArgs face;
+  RigArgs rig;
+  std::string expression;
+  std::vector<std::string> activate, weaken, paralyze;
+  double duration_s = 0;  // 0: the expression's
+  double fps = 30;
+  std::string integrator = "backward-euler";
+  double dt_s = 0;         // 0: the integrator's default
+  double tolerance_n = 0;  // 0: the engine's default
+  int max_iterations = 0;  // 0: the engine's default
+  bool profile = false;
+  std::string format = "ply";
+  std::string out;
+  bool quiet = false;
+};
+
+int run_simulate(const SimulateArgs& a) {
+  const auto t_setup = Clock::now();
+  if (a.expression.empty() && a.activate.empty())
+    throw Error("simulate: give --expression NAME|FILE or --activate MUSCLE=A (or both)");
+  auto progress = [&](const std::string& line) {
+    if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
+  };
+  const Integrator integ = parse_integrator(a.integrator);
+  if (a.format != "ply" && a.format != "obj")
+    throw Error("--format '" + a.format + "': choose ply or obj");
+  // Everything that can be checked before the tissue is built.
+  Expression expr;
+  if (!a.expression.empty()) {
+    expr = load_expression(find_expression(a.expression));
+  } else {
+    expr.name = "activate";
+    expr.source = "--activate";
+    expr.duration_s = 1.0;
+  }
+  std::vector<std::pair<std::string, double>> acts, weak;
+  for (const std::string& s : a.activate) {
+    acts.push_back(parse_assignment(s, "--activate"));
+    if (!(acts.back().second >= 0 && acts.back().second <= 1)) {
+      std::ostringstream msg;
+      msg << "--activate " << s << ": activation " << acts.back().second << " outside [0, 1]";
+      throw Error(msg.str());
+    }
+  }
+  Impairment imp;
+  for (const std::string& s : a.weaken) {
+    const auto [name, scale] = parse_assignment(s, "--weaken");
+    if (!(scale >= 0 && scale <= 1)) {
+      std::ostringstream msg;
+      msg << "--weaken " << s << ": the force scale " << scale << " lies outside [0, 1]";
+      throw Error(msg.str());
+    }
+    imp.scale[name] = imp.scale.count(name) ? imp.scale[name] * scale : scale;
+  }
+  for (const std::string& s : a.paralyze) imp.paralysed_sides.push_back(parse_side(s));
+  const double duration = a.duration_s > 0 ? a.duration_s : expr.duration_s;
+  if (!(a.fps > 0)) throw Error("--fps must be > 0");
+
+  progress("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
+  auto tissue = std::make_shared<Tissue>(a.face.build());
+  const Rig rig = a.rig.build(*tissue);
+  Timeline timeline(rig, expr);
+  for (const auto& [name, value] : acts) timeline.set_constant(rig, name, value);
+  const std::vector<double> scales = muscle_scales(rig, imp);
+
+  const int frames = std::max(1, static_cast<int>(std::lround(duration * a.fps))) + 1;
+  const double frame_dt = 1.0 / a.fps;
+  DynamicsOptions opt;
+  opt.integrator = integ;
+  if (a.tolerance_n > 0) opt.newton_tolerance_n = a.tolerance_n;
+  if (a.max_iterations > 0) opt.newton_max_iterations = a.max_iterations;
+  double dt = a.dt_s;
+  if (dt < 0 || !std::isfinite(dt)) throw Error("--dt must be > 0");
+  if (dt == 0) {
+    dt = integ == Integrator::BackwardEuler ? 0.005 : frame_dt;
+    if (integ == Integrator::SymplecticEuler || integ == Integrator::RK4) {
+      const Model probe(tissue, rig.loads(), opt);
+      dt = explicit_time_step(probe) * (integ == Integrator::RK4 ? 2.0 : 1.0);
+    }
+  }
+  const int steps_per_frame = integ == Integrator::Static
+                                  ? 1
+                                  : std::max(1, static_cast<int>(std::ceil(frame_dt / dt - 1e-9)));
+  opt.time_step_s = integ == Integrator::Static ? frame_dt : frame_dt / steps_per_frame;
+  auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
+  Simulator sim(model);
+  State state = rest_state(*model);
+  const State rest = state;
+  {
+    std::ostringstream s;
+    s << "expression '" << expr.name << "', " << rig.muscles.size() << " muscles, "
+      << tissue->num_nodes() << " nodes, " << a.integrator;
+    if (integ != Integrator::Static) s << " with dt = " << opt.time_step_s * 1e3 << " ms";
+    s << ", " << frames << " frames over " << duration << " s";
+    progress(s.str());
+  }
+
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(fs::path(a.out) / "frames", ec);
+  if (ec) throw file_error(a.out, "cannot create output folder: " + ec.message());
+  std::ofstream lm(fs::path(a.out) / "landmarks.csv"), mc(fs::path(a.out) / "muscles.csv");
+  if (!lm) throw file_error((fs::path(a.out) / "landmarks.csv").string(), "cannot write");
+  if (!mc) throw file_error((fs::path(a.out) / "muscles.csv").string(), "cannot write");
+  lm << "t_s,landmark,x_mm,y_mm,z_mm\n";
+  mc << "t_s,muscle,input,force_n\n";
+  const int landmarks = tissue->face.landmark_vertices;
+  const double setup_s = seconds_since(t_setup);
+  double simulate_s = 0, output_s = 0;
+  std::vector<double> act = timeline.at(0.0);
+  double worst_residual = 0;
+  int unconverged = 0;
+  std::int64_t steps = 0;
+
+  auto write_frame = [&](int f) {
+    const auto t0 = Clock::now();
+    const double t = state.time_s;
+    char name[64];
+    std::snprintf(name, sizeof name, "frame_%04d.%s", f, a.format.c_str());
+    const std::string path = (fs::path(a.out) / "frames" / name).string();
+    std::vector<Vec3> pos(tissue->num_nodes());
+    for (int i = 0; i < tissue->num_nodes(); ++i) pos[i] = state.x.segment<3>(3 * i);
+    const TriMesh skin = tissue->surface(Surface::Skin, &pos);
+    char comment[96];
+    std::snprintf(comment, sizeof comment, "SABiom %s t = %.4f s, skin, metres", expr.name.c_str(),
+                  t);
+    if (a.format == "ply") {
+      write_ply(path, skin, true, comment);
+    } else {
+      write_obj(path, skin, comment);
+    }
+    char buf[160];
+    for (int v = 0; v < landmarks; ++v) {
+      const Vec3 p = state.x.segment<3>(3 * v) * 1e3;
+      std::snprintf(buf, sizeof buf, "%.4f,%d,%.5f,%.5f,%.5f\n", t, v, p.x(), p.y(), p.z());
+      lm << buf;
+    }
+    for (std::size_t k = 0; k < rig.muscles.size(); ++k) {
+      std::snprintf(buf, sizeof buf, "%.4f,%s,%.6g,%.6g\n", t, rig.muscles[k].name.c_str(), act[k],
+                    state.muscle[k].force_n);
+      mc << buf;
+    }
+    output_s += seconds_since(t0);
+  };
+
+  auto note_stats = [&](const StepStats& st) {
+    worst_residual = std::max(worst_residual, st.residual_n);
+    if (!st.converged) ++unconverged;
+  };
+  const int report_every = std::max(1, (frames - 1) / 10);
+  for (int f = 0; f < frames; ++f) {
+    if (f > 0 || integ == Integrator::Static) {
+      const auto t0 = Clock::now();
+      const double t_frame = f * frame_dt;
+      if (integ == Integrator::Static) {
+        act = timeline.at(t_frame);
+        const Controls c = make_controls(rig, act, scales);
+        bool same = true;
+        for (std::size_t k = 0; k < c.input_n.size(); ++k)
+          same = same && c.input_n[k] == state.muscle[k].force_n;
+        if (!same || f == 0) {
+          // Ramp from the last frame's forces: load steps of at most a quarter of F_max.
+          double jump = 0;
+          for (std::size_t k = 0; k < c.input_n.size(); ++k)
+            jump = std::max(jump, std::abs(c.input_n[k] - state.muscle[k].force_n) /
+                                      std::max(rig.muscles[k].f_max_n, 1e-12));
+          const int inc = std::max(1, static_cast<int>(std::ceil(jump / 0.25 - 1e-9)));
+          const StepStats st = solve_static_ramped(sim, state, c, inc);
+          steps += inc;
+          note_stats(st);
+        }
+        state.time_s = t_frame;
+        state.step = f;
+      } else {
+        for (int s = 0; s < steps_per_frame; ++s) {
+          act = timeline.at(state.time_s + 0.5 * opt.time_step_s);
+          note_stats(sim.step(state, make_controls(rig, act, scales)));
+          ++steps;
+        }
+        act = timeline.at(state.time_s);
+      }
+      simulate_s += seconds_since(t0);
+    }
+    write_frame(f);
+    if (f % report_every == 0 || f == frames - 1) {
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "frame %d/%d (t = %.3f s), %.1f s so far", f + 1, frames,
+                    state.time_s, simulate_s);
+      progress(buf);
+    }
+  }
+  const auto t_out = Clock::now();
+  lm.close();
+  mc.close();
+  if (!lm || !mc) throw file_error(a.out, "cannot write the CSV files");
+  const ApexMeasures m = measure_apex(*tissue, rest.x, state.x);
+  if (unconverged > 0) {
+    std::ostringstream s;
+    s << "warning: " << unconverged << " of " << steps
+      << " solves stopped short of the Newton tolerance (largest residual " << worst_residual
+      << " N)";
+    progress(s.str());
+  }
+  Json muscles = Json::array();
+  for (std::size_t k = 0; k < rig.muscles.size(); ++k) {
+    muscles.push_back({{"name", rig.muscles[k].name},
+                       {"activation", act[k]},
+                       {"scale", scales[k]},
+                       {"f_max_n", rig.muscles[k].f_max_n},
+                       {"force_n", state.muscle[k].force_n}});
+  }
+  Json paralysed = Json::array();
+  for (Side s : imp.paralysed_sides) paralysed.push_back(to_string(s));
+  Json summary = {
+      {"expression", expr.name},
+      {"expression_source", expr.source},
+      {"rig", rig.source},
+      {"face", tissue->face.source},
+      {"subdivision_level", tissue->face.subdivision_level},
+      {"integrator", to_string(integ)},
+      {"time_step_s", opt.time_step_s},
+      {"duration_s", duration},
+      {"fps", a.fps},
+      {"frames", frames},
+      {"apex_t_s", state.time_s},
+      {"apex",
+       integ == Integrator::Static ? "static equilibrium at the final activation" : "final frame"},
+      {"reference", "rest (the neutral pose: no activation)"},
+      {"paralysed", paralysed},
+      {"weakened", imp.scale},
+      {"solver", {{"unconverged_solves", unconverged}, {"largest_residual_n", worst_residual}}},
+      {"measures", measures_json(m)},
+      {"muscles", muscles}};
+  write_json((fs::path(a.out) / "summary.json").string(), summary);
+  output_s += seconds_since(t_out);
+  std::printf("apex of '%s' at t = %.3f s (%s, level %d), against rest:\n", expr.name.c_str(),
+              state.time_s, to_string(integ), tissue->face.subdivision_level);
+  print_measures(m);
+  std::printf("wrote %d frames, landmarks.csv, muscles.csv and summary.json to %s\n", frames,
+              a.out.c_str());
+  if (a.profile) {
+    const StageProfile& p = sim.profile();
+    const Json stages = {{"forces_s", p.forces_s},
+                         {"assembly_s", p.assembly_s},
+                         {"factorization_s", p.factorization_s},
+                         {"solve_s", p.solve_s},
+                         {"constraints_s", p.constraints_s},
+                         {"muscles_s", p.muscles_s},
+                         {"checks_s", p.checks_s}};
+    const Json prof = {{"setup_s", setup_s},
+                       {"simulate_s", simulate_s},
+                       {"output_s", output_s},
+                       {"steps", p.steps},
+                       {"newton_iterations", p.newton_iterations},
+                       {"factorizations", p.factorizations},
+                       {"stages", stages}};
+    write_json((fs::path(a.out) / "profile.json").string(), prof);
+    std::printf(
+        "profile: setup %.3f s, simulate %.3f s (%lld steps, %lld Newton iterations, %lld "
+        "factorisations), output %.3f s\n",
+        setup_s, simulate_s, static_cast<long long>(p.steps),
+        static_cast<long long>(p.newton_iterations), static_cast<long long>(p.factorizations),
+        output_s);
+    for (const auto& [stage, secs] : stages.items())
+      std::printf("  %-16s %.3f s\n", stage.c_str(), secs.get<double>());
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_muscles(CLI::App& app, std::function<void(std::function<int()>)> set_run) {
+  auto* cmd = app.add_subcommand("muscles", "List the muscle rig fitted to the face");
+  auto face = std::make_shared<FaceArgs>();
+  auto rig = std::make_shared<RigArgs>();
+  auto json = std::make_shared<bool>(false);
+  face->add_to(*cmd, 1);
+  rig->add_to(*cmd);
+  cmd->add_flag("--json", *json, "Print one JSON object");
+  cmd->callback([=] {
+    set_run([=] {
+      const Tissue t = face->build();
+      const Rig r = rig->build(t);
+      if (*json) {
+        Json list = Json::array();
+        for (const Muscle& m : r.muscles) list.push_back(muscle_json(t, m));
+        std::cout << Json{{"rig", r.source},
+                          {"subdivision_level", t.face.subdivision_level},
+                          {"muscles", list}}
+                         .dump(2)
+                  << "\n";
+      } else {
+        print_rig(t, r);
+      }
+      return 0;
+    });
+  });
+}
+
+void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_run) {
+  auto* cmd = app.add_subcommand(
+      "simulate", "Play an expression (or held activations) and write frames and the apex summary");
+  auto a = std::make_shared<SimulateArgs>();
+  a->face.add_to(*cmd, 1);
+  a->rig.add_to(*cmd);
+  cmd->add_option("--expression", a->expression,
+                  "Expression: a built-in name (neutral, joy, sadness, disgust, kiss) or a JSON "
+                  "file");
+  cmd->add_option("--activate", a->activate,
+                  "MUSCLE=A: hold activation A in [0, 1] from t = 0 (a muscle, or a group such as "
+                  "zygomaticus_major for both sides); replaces that muscle's expression track")
+      ->take_all();
+  cmd->add_option("--paralyze", a->paralyze, "Paralyse a whole side: L or R (subject's)")
+      ->take_all();
+  cmd->add_option("--weaken", a->weaken, "MUSCLE=S: scale that muscle's force by S in [0, 1]")
+      ->take_all();
+  cmd->add_option("--duration", a->duration_s, "Seconds to simulate (default: the expression's)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--fps", a->fps, "Frames per second written")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--integrator", a->integrator,
+                  "backward-euler, static (quasi-static frames), symplectic-euler or rk4")
+      ->capture_default_str();
+  cmd->add_option("--dt", a->dt_s,
+                  "Time step [s] (default 0.005 for backward-euler, a stable estimate for the "
+                  "explicit ones); rounded down to divide the frame interval")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--tolerance", a->tolerance_n,
+                  "Newton tolerance: the largest residual force [N] (backward-euler, static)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--max-iterations", a->max_iterations,
+                  "Newton iterations per solve at most (backward-euler, static)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--format", a->format, "Frame mesh format: ply or obj")->capture_default_str();
+  cmd->add_flag("--profile", a->profile, "Print and write the time per stage (profile.json)");
+  cmd->add_flag("--quiet", a->quiet, "No progress lines on stderr");
+  cmd->add_option("--out", a->out, "Output folder")->required();
+  cmd->callback([=] { set_run([=] { return run_simulate(*a); }); });
+}
+
+}  // namespace sabiom::cli

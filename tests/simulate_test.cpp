@@ -1,0 +1,486 @@
+// Tests of the rig in motion: each muscle alone moves its insertion the anatomical way, the four
+// expressions of the paper reach their apex figures at level 1, paralysis, the agreement of
+// levels 1 and 2, and the `sabiom simulate` / `sabiom muscles` commands.
+//
+// The apex poses are static equilibria (Simulator::solve_static) at the expression's final
+// activation, measured against rest (the neutral pose). Tolerance 1e-4 N and at most 40 Newton
+// iterations per solve keep the file short; the figures move by < 0.1 mm with more iterations.
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sabiom/expression.hpp>
+#include <sabiom/measures.hpp>
+#include <sabiom/mesh_io.hpp>
+#include <sabiom/rig.hpp>
+#include <sabiom/simulator.hpp>
+#include <sstream>
+#include <string>
+
+#include "dynamics_util.hpp"
+#include "test_util.hpp"
+
+namespace sabiom {
+namespace {
+
+namespace fs = std::filesystem;
+using test::cli;
+using test::contains;
+using test::run_command;
+using test::sanitizer_build;
+using test::shell_quote;
+
+struct Fitted {
+  std::shared_ptr<const Tissue> tissue;
+  Rig rig;
+  std::shared_ptr<const Model> model;
+};
+
+const Fitted& fitted(int level) {
+  static std::map<int, Fitted> cache;
+  auto it = cache.find(level);
+  if (it == cache.end()) {
+    Fitted f;
+    f.tissue = test::face_tissue(level);
+    f.rig = default_rig(*f.tissue);
+    DynamicsOptions o;
+    o.integrator = Integrator::Static;
+    o.newton_tolerance_n = 1e-4;
+    o.newton_max_iterations = 40;
+    f.model = std::make_shared<Model>(f.tissue, f.rig.loads(), o);
+    it = cache.emplace(level, std::move(f)).first;
+  }
+  return it->second;
+}
+
+struct Apex {
+  ApexMeasures m;
+  StepStats stats;
+  Eigen::VectorXd x, rest;
+};
+
+Apex static_apex(int level, const std::vector<double>& activation,
+                 const std::vector<double>& scales = {}) {
+  const Fitted& f = fitted(level);
+  Simulator sim(f.model);
+  State s = rest_state(*f.model);
+  Apex a;
+  a.rest = s.x;
+  const auto t0 = std::chrono::steady_clock::now();
+  a.stats = solve_static_ramped(sim, s, make_controls(f.rig, activation, scales), 1);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  a.x = s.x;
+  a.m = measure_apex(*f.tissue, a.rest, a.x);
+  std::printf("    [static solve level %d: %d iterations, residual %.2g N, %.1f s]\n", level,
+              a.stats.iterations, a.stats.residual_n, secs);
+  return a;
+}
+
+// The held (final) activation of a built-in expression.
+std::vector<double> final_activation(int level, const std::string& name) {
+  const Expression e = load_expression(find_expression(name));
+  return Timeline(fitted(level).rig, e).at(e.duration_s);
+}
+
+// Cached: joy at level 1 serves two tests.
+const Apex& expression_apex(int level, const std::string& name, const Impairment& imp = {}) {
+  static std::map<std::string, Apex> cache;
+  std::string key = std::to_string(level) + "/" + name;
+  for (Side s : imp.paralysed_sides) key += std::string("/paralysed ") + to_string(s);
+  for (const auto& [m, v] : imp.scale) key += "/" + m + "=" + std::to_string(v);
+  auto it = cache.find(key);
+  if (it == cache.end()) {
+    const Fitted& f = fitted(level);
+    it = cache
+             .emplace(key,
+                      static_apex(level, final_activation(level, name), muscle_scales(f.rig, imp)))
+             .first;
+  }
+  return it->second;
+}
+
+Vec3 mean_motion_mm(const Apex& a, const std::vector<int>& vertices) {
+  Vec3 d = Vec3::Zero();
+  for (int v : vertices) d += (a.x.segment<3>(3 * v) - a.rest.segment<3>(3 * v)) * 1e3;
+  return d / static_cast<double>(vertices.size());
+}
+
+void print(const char* what, const ApexMeasures& m) {
+  std::printf(
+      "    %s: corners R (%+.2f %+.2f %+.2f) %.2f mm %.0f deg, L (%+.2f %+.2f %+.2f) %.2f mm %.0f "
+      "deg; width %+.1f%%; dz 0 %+.2f 17 %+.2f; dy 17 %+.2f; open 13-14 %+.2f 311-402 %+.2f "
+      "81-178 %+.2f; rise L %+.2f R %+.2f; asym %.2f\n",
+      what, m.corner_right.d_mm.x(), m.corner_right.d_mm.y(), m.corner_right.d_mm.z(),
+      m.corner_right.norm_mm, m.corner_right.angle_deg, m.corner_left.d_mm.x(),
+      m.corner_left.d_mm.y(), m.corner_left.d_mm.z(), m.corner_left.norm_mm,
+      m.corner_left.angle_deg, m.width_change_pct, m.upper_lip_dz_mm, m.lower_lip_dz_mm,
+      m.lower_lip_dy_mm, m.opening_mid_change_mm, m.opening_left_change_mm,
+      m.opening_right_change_mm, m.upper_lip_rise_left_mm, m.upper_lip_rise_right_mm,
+      m.corner_asymmetry_mm);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Each muscle alone at full activation (level 0: the directions, quickly).
+
+struct MuscleCase {
+  const char* muscle;
+  // Checks on the apex (right-side muscle; lateral is -x).
+  void (*check)(const Apex& a, const Muscle& m);
+};
+
+Vec3 insertion_motion(const Apex& a, const Muscle& m) { return mean_motion_mm(a, m.b_vertices); }
+
+const MuscleCase kCases[] = {
+    {"zygomaticus_major.R",
+     [](const Apex& a, const Muscle&) {
+       EXPECT_GT(a.m.corner_right.d_mm.y(), 1.0) << "up";
+       EXPECT_LT(a.m.corner_right.d_mm.x(), -1.0) << "out";
+       EXPECT_GT(a.m.width_change_mm, 1.0);
+     }},
+    {"zygomaticus_major.L",
+     [](const Apex& a, const Muscle&) {
+       EXPECT_GT(a.m.corner_left.d_mm.y(), 1.0) << "up";
+       EXPECT_GT(a.m.corner_left.d_mm.x(), 1.0) << "out (+x on the subject's left)";
+       EXPECT_LT(a.m.corner_right.norm_mm, 0.5 * a.m.corner_left.norm_mm);
+     }},
+    {"zygomaticus_minor.R",
+     [](const Apex& a, const Muscle& m) {
+       const Vec3 d = insertion_motion(a, m);  // lateral upper lip (40)
+       EXPECT_GT(d.y(), 1.0) << "raises the upper lip";
+       EXPECT_GT(a.m.upper_lip_rise_right_mm, 1.0);
+     }},
+    {"levator_labii_superioris.R",
+     [](const Apex& a, const Muscle& m) {
+       EXPECT_GT(insertion_motion(a, m).y(), 2.0) << "raises the upper lip (39)";
+       EXPECT_GT(a.m.upper_lip_rise_right_mm, a.m.upper_lip_rise_left_mm + 1.0);
+     }},
+    {"levator_labii_superioris_alaeque_nasi.R",
+     [](const Apex& a, const Muscle& m) {
+       EXPECT_GT(insertion_motion(a, m).y(), 1.0) << "raises the upper lip (37)";
+       EXPECT_GT(a.m.upper_lip_dy_mm, 0.5);
+     }},
+    {"levator_anguli_oris.R",
+     [](const Apex& a, const Muscle&) {
+       EXPECT_GT(a.m.corner_right.d_mm.y(), 1.0) << "raises the corner";
+       EXPECT_GT(a.m.corner_right.d_mm.y(), std::abs(a.m.corner_right.d_mm.x()));
+     }},
+    {"risorius.R",
+     [](const Apex& a, const Muscle&) {
+       EXPECT_LT(a.m.corner_right.d_mm.x(), -1.0) << "draws the corner laterally";
+       EXPECT_GT(std::abs(a.m.corner_right.d_mm.x()), std::abs(a.m.corner_right.d_mm.y()));
+       EXPECT_GT(a.m.width_change_mm, 1.0);
+     }},
+    {"buccinator.R",
+     [](const Apex& a, const Muscle&) {
+       EXPECT_LT(a.m.corner_right.d_mm.x(), -1.0) << "draws the corner back and out";
+       EXPECT_GT(a.m.width_change_mm, 1.0);
+     }},
+    {"depressor_anguli_oris.R",
+     [](const Apex& a, const Muscle&) {
+       EXPECT_LT(a.m.corner_right.d_mm.y(), -1.0) << "draws the corner down";
+     }},
+    {"depressor_labii_inferioris.R",
+     [](const Apex& a, const Muscle& m) {
+       EXPECT_LT(insertion_motion(a, m).y(), -1.0) << "draws the lower lip down";
+       EXPECT_LT(a.m.lower_lip_dy_mm, -1.0);
+     }},
+    {"mentalis.R",
+     [](const Apex& a, const Muscle& m) {
+       EXPECT_GT(insertion_motion(a, m).y(), 1.0) << "raises the chin skin";
+       EXPECT_GT(a.m.lower_lip_dy_mm, 0.5) << "raises the lower lip";
+     }},
+    {"orbicularis_oris.upper.R",
+     [](const Apex& a, const Muscle&) {
+       EXPECT_LT(a.m.width_change_mm, -1.0) << "narrows the mouth";
+       EXPECT_GT(a.m.corner_right.d_mm.x(), 1.0) << "the right corner moves medially";
+       EXPECT_GT(a.m.upper_lip_dz_mm, 1.0) << "protrudes the upper lip";
+     }},
+    {"orbicularis_oris.lower.R",
+     [](const Apex& a, const Muscle&) {
+       EXPECT_LT(a.m.width_change_mm, -1.0) << "narrows the mouth";
+       EXPECT_GT(a.m.lower_lip_dz_mm, 1.0) << "protrudes the lower lip";
+     }},
+};
+
+class MuscleAlone : public ::testing::TestWithParam<MuscleCase> {};
+
+TEST_P(MuscleAlone, MovesItsInsertionTheAnatomicalWay) {
+  const MuscleCase& c = GetParam();
+  const Fitted& f = fitted(0);
+  const int k = f.rig.find(c.muscle);
+  ASSERT_GE(k, 0) << c.muscle;
+  std::vector<double> act(f.rig.muscles.size(), 0.0);
+  act[k] = 1.0;
+  const Apex a = static_apex(0, act);
+  print(c.muscle, a.m);
+  EXPECT_LT(a.stats.residual_n, 0.1) << "static solve residual";
+  c.check(a, f.rig.muscles[k]);
+}
+
+INSTANTIATE_TEST_SUITE_P(Rig, MuscleAlone, ::testing::ValuesIn(kCases),
+                         [](const ::testing::TestParamInfo<MuscleCase>& info) {
+                           std::string n = info.param.muscle;
+                           for (char& ch : n)
+                             if (ch == '.') ch = '_';
+                           return n;
+                         });
+
+// ---------------------------------------------------------------------------------------------
+// The expressions at level 1 (the acceptance figures).
+
+int expression_level() { return sanitizer_build() ? 0 : 1; }
+
+TEST(Expressions, NeutralIsRest) {
+  const Apex& a = expression_apex(0, "neutral");
+  EXPECT_LT((a.x - a.rest).lpNorm<Eigen::Infinity>(), 1e-9);
+}
+
+TEST(Expressions, JoyDiscreetSmile) {
+  const int L = expression_level();
+  const Apex& a = expression_apex(L, "joy");
+  print("joy", a.m);
+  if (L == 0) {  // sanitizer build: directions only
+    EXPECT_GT(a.m.corner_right.d_mm.y(), 1.0);
+    EXPECT_GT(a.m.corner_left.d_mm.y(), 1.0);
+    return;
+  }
+  for (const LandmarkMotion* c : {&a.m.corner_right, &a.m.corner_left}) {
+    EXPECT_GT(c->d_mm.y(), 0) << "corner " << c->landmark << " moves up";
+    EXPECT_GE(c->norm_mm, 3.0) << c->landmark;
+    EXPECT_LE(c->norm_mm, 12.0) << c->landmark;
+    EXPECT_GE(c->angle_deg, 30.0) << c->landmark;
+    EXPECT_LE(c->angle_deg, 70.0) << c->landmark;
+  }
+  EXPECT_LT(a.m.corner_right.d_mm.x(), 0) << "right corner outward (-x)";
+  EXPECT_GT(a.m.corner_left.d_mm.x(), 0) << "left corner outward (+x)";
+  EXPECT_LT(a.m.opening_mid_change_mm, 1.5) << "lips stay closed";
+  EXPECT_LT(a.m.corner_asymmetry_mm, 1.0);
+  EXPECT_LT(std::abs(a.m.corner_norm_difference_mm), 1.0);
+  EXPECT_GT(a.m.width_change_mm, 0);
+}
+
+TEST(Expressions, SadnessCornersDown) {
+  const int L = expression_level();
+  const Apex& a = expression_apex(L, "sadness");
+  print("sadness", a.m);
+  const double min_drop = L == 1 ? 2.0 : 0.5;
+  EXPECT_LE(a.m.corner_right.d_mm.y(), -min_drop);
+  EXPECT_LE(a.m.corner_left.d_mm.y(), -min_drop);
+  EXPECT_LT(a.m.corner_asymmetry_mm, 1.0);
+  EXPECT_LE(a.m.lower_lip_dy_mm, 0.0) << "the lower lip midpoint does not rise";
+}
+
+TEST(Expressions, DisgustAsymmetric) {
+  const int L = expression_level();
+  const Apex& a = expression_apex(L, "disgust");
+  print("disgust", a.m);
+  const double rise_left = a.m.upper_lip_rise_left_mm, rise_right = a.m.upper_lip_rise_right_mm;
+  EXPECT_GE(rise_left, L == 1 ? 2.0 : 1.0) << "left upper lip (269, 270) rises";
+  EXPECT_GE(rise_left, 2.0 * rise_right) << "at least twice the right (39, 40)";
+  EXPECT_GT(a.m.opening_left_change_mm, L == 1 ? 1.0 : 0.3) << "the lips part on the left";
+  EXPECT_GT(a.m.opening_left_change_mm, a.m.opening_right_change_mm);
+}
+
+TEST(Expressions, KissProtrudedAndClosed) {
+  const int L = expression_level();
+  const Apex& a = expression_apex(L, "kiss");
+  print("kiss", a.m);
+  EXPECT_LE(a.m.width_change_pct, L == 1 ? -15.0 : -5.0) << "mouth width shrinks";
+  EXPECT_GE(a.m.upper_lip_dz_mm, L == 1 ? 3.0 : 1.0) << "upper lip (0) forward";
+  EXPECT_GE(a.m.lower_lip_dz_mm, L == 1 ? 3.0 : 1.0) << "lower lip (17) forward";
+  EXPECT_LT(a.m.opening_mid_change_mm, 1.5) << "lips stay closed";
+}
+
+TEST(Expressions, JoyWithTheLeftSideParalysed) {
+  const int L = expression_level();
+  Impairment imp;
+  imp.paralysed_sides = {Side::Left};
+  const Apex& a = expression_apex(L, "joy", imp);
+  print("joy, left paralysed", a.m);
+  EXPECT_LT(a.m.corner_left.norm_mm, 1.0) << "the left corner hardly moves";
+  EXPECT_GE(a.m.corner_right.norm_mm, L == 1 ? 3.0 : 1.0) << "the right corner still moves";
+  EXPECT_GT(a.m.corner_right.d_mm.y(), 0);
+  EXPECT_GT(a.m.corner_asymmetry_mm, 2.0) << "the summary reports the asymmetry";
+  EXPECT_GT(a.m.max_asymmetry_mm, 2.0);
+}
+
+// Landmark displacements at levels 1 and 2 agree within 20% (joy).
+TEST(Expressions, JoyAgreesAcrossLevels) {
+  if (sanitizer_build()) GTEST_SKIP() << "level 2 skipped under the sanitizer";
+  const Apex& a1 = expression_apex(1, "joy");
+  const Apex& a2 = expression_apex(2, "joy");
+  print("joy level 1", a1.m);
+  print("joy level 2", a2.m);
+  for (int v : {61, 291, 0, 17, 40, 270, 91, 321}) {
+    const Vec3 d1 = mean_motion_mm(a1, {v}), d2 = mean_motion_mm(a2, {v});
+    EXPECT_LT((d1 - d2).norm(), 0.2 * std::max(d1.norm(), d2.norm()) + 0.1)
+        << "landmark " << v << ": level 1 (" << d1.transpose() << ") level 2 (" << d2.transpose()
+        << ")";
+  }
+  EXPECT_NEAR(a1.m.corner_right.norm_mm, a2.m.corner_right.norm_mm,
+              0.2 * a2.m.corner_right.norm_mm);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The command line.
+
+std::vector<std::string> read_lines(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  return lines;
+}
+
+TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
+  const fs::path out = test::fresh_tmp_dir("joy");
+  const auto r =
+      run_command(cli("simulate --expression joy --subdivide 0 --duration 0.1 --fps 20 --dt 0.01 "
+                      "--profile --out " +
+                      shell_quote(out.string())));
+  ASSERT_EQ(r.exit_code, 0) << r.output();
+  EXPECT_TRUE(contains(r.err, "frame")) << "progress on stderr: " << r.err;
+  EXPECT_TRUE(contains(r.out, "corner right (61)")) << r.out;
+  EXPECT_TRUE(contains(r.out, "forces_s")) << r.out;
+  for (const char* f : {"frame_0000.ply", "frame_0001.ply", "frame_0002.ply"})
+    EXPECT_TRUE(fs::exists(out / "frames" / f)) << f;
+  EXPECT_FALSE(fs::exists(out / "frames" / "frame_0003.ply"));
+  const auto lm = read_lines(out / "landmarks.csv");
+  ASSERT_FALSE(lm.empty());
+  EXPECT_EQ(lm[0], "t_s,landmark,x_mm,y_mm,z_mm");
+  EXPECT_EQ(lm.size(), 1u + 3u * 468u);
+  EXPECT_EQ(lm[1].rfind("0.0000,0,", 0), 0u) << lm[1];
+  EXPECT_EQ(lm[468].rfind("0.0000,467,", 0), 0u) << lm[468];
+  const auto mc = read_lines(out / "muscles.csv");
+  ASSERT_FALSE(mc.empty());
+  EXPECT_EQ(mc[0], "t_s,muscle,input,force_n");
+  const int muscles = static_cast<int>(fitted(0).rig.muscles.size());
+  EXPECT_EQ(static_cast<int>(mc.size()), 1 + 3 * muscles);
+  const auto summary = nlohmann::json::parse(test::read_file(out / "summary.json"));
+  EXPECT_EQ(summary.at("expression"), "joy");
+  EXPECT_EQ(summary.at("frames"), 3);
+  EXPECT_NEAR(summary.at("apex_t_s").get<double>(), 0.1, 1e-9);
+  const auto& m = summary.at("measures");
+  for (const char* key :
+       {"corner_right", "corner_left", "mouth_width", "lip_protrusion", "lip_opening", "asymmetry"})
+    EXPECT_TRUE(m.contains(key)) << key;
+  EXPECT_TRUE(m.at("corner_left").contains("angle_above_lateral_deg"));
+  EXPECT_TRUE(m.at("lip_opening").contains("left_311_402_change_mm"));
+  const auto prof = nlohmann::json::parse(test::read_file(out / "profile.json"));
+  for (const char* key : {"setup_s", "simulate_s", "output_s", "steps", "stages"})
+    EXPECT_TRUE(prof.contains(key)) << key;
+  EXPECT_EQ(prof.at("steps"), 10);
+  EXPECT_TRUE(prof.at("stages").contains("factorization_s"));
+  // The mesh frames are the skin surface.
+  const TriMesh frame = load_mesh((out / "frames" / "frame_0002.ply").string());
+  EXPECT_EQ(frame.num_vertices(), fitted(0).tissue->n);
+}
+
+TEST(SimulateCli, StaticWithActivationParalysisAndWeakness) {
+  const fs::path out = test::fresh_tmp_dir("act");
+  const auto r = run_command(
+      cli("simulate --activate zygomaticus_major=0.8 --paralyze R --weaken risorius.L=0.5 "
+          "--subdivide 0 --integrator static --duration 0.5 --fps 2 --format obj --quiet "
+          "--out " +
+          shell_quote(out.string())));
+  ASSERT_EQ(r.exit_code, 0) << r.output();
+  EXPECT_TRUE(r.err.empty()) << "--quiet: " << r.err;
+  EXPECT_TRUE(fs::exists(out / "frames" / "frame_0001.obj"));
+  const auto s = nlohmann::json::parse(test::read_file(out / "summary.json"));
+  const auto& m = s.at("measures");
+  EXPECT_GT(m.at("corner_left").at("dy_mm").get<double>(), 1.0);
+  EXPECT_LT(m.at("corner_right").at("norm_mm").get<double>(), 0.5);
+  EXPECT_GT(m.at("asymmetry").at("corner_mm").get<double>(), 1.0);
+  EXPECT_EQ(s.at("paralysed"), nlohmann::json::array({"R"}));
+  EXPECT_EQ(s.at("integrator"), "static");
+  bool found = false;
+  for (const auto& mu : s.at("muscles")) {
+    if (mu.at("name") == "zygomaticus_major.R") {
+      EXPECT_EQ(mu.at("scale"), 0.0);
+      EXPECT_EQ(mu.at("force_n"), 0.0);
+      found = true;
+    }
+    if (mu.at("name") == "zygomaticus_major.L") {
+      EXPECT_NEAR(mu.at("activation").get<double>(), 0.8, 1e-12);  // constant from t = 0
+      EXPECT_NEAR(mu.at("force_n").get<double>(), 0.8 * mu.at("f_max_n").get<double>(), 1e-9);
+    }
+  }
+  EXPECT_TRUE(found);
+}
+
+TEST(MusclesCli, ListsTheRig) {
+  const auto r = run_command(cli("muscles --subdivide 0 --json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output();
+  const auto j = nlohmann::json::parse(r.out);
+  const auto& list = j.at("muscles");
+  EXPECT_GE(list.size(), 21u);
+  bool zm = false;
+  for (const auto& m : list) {
+    for (const char* key : {"name", "kind", "side", "f_max_n", "nodes"})
+      EXPECT_TRUE(m.contains(key)) << key;
+    if (m.at("name") == "zygomaticus_major.L") {
+      zm = true;
+      EXPECT_EQ(m.at("kind"), "linear");
+      EXPECT_EQ(m.at("side"), "L");
+      EXPECT_NEAR(m.at("f_max_n").get<double>(), 2.55, 1e-9);
+      EXPECT_EQ(m.at("origin").at("landmarks"), nlohmann::json::array({352}));
+      EXPECT_EQ(m.at("insertion").at("landmarks"), nlohmann::json::array({291}));
+      EXPECT_GT(m.at("nodes").get<int>(), 0);
+    }
+  }
+  EXPECT_TRUE(zm);
+  const auto text = run_command(cli("muscles --subdivide 0"));
+  ASSERT_EQ(text.exit_code, 0) << text.output();
+  EXPECT_TRUE(contains(text.out, "orbicularis_oris.upper.L")) << text.out;
+  EXPECT_TRUE(contains(text.out, "sphincter")) << text.out;
+}
+
+TEST(SimulateCli, Errors) {
+  const fs::path dir = test::fresh_tmp_dir();
+  const std::string out = " --subdivide 0 --out " + shell_quote((dir / "out").string());
+  auto expect_fail = [&](const std::string& args, std::initializer_list<std::string> needles) {
+    const auto r = run_command(cli("simulate " + args + out));
+    EXPECT_EQ(r.exit_code, 1) << args << ": " << r.output();
+    for (const std::string& n : needles)
+      EXPECT_TRUE(contains(r.err, n)) << args << ": stderr lacks \"" << n << "\": " << r.err;
+  };
+  expect_fail("--activate nosuch_muscle.L=0.5", {"unknown muscle 'nosuch_muscle.L'"});
+  expect_fail("--activate zygomaticus_major.L=1.5", {"zygomaticus_major.L", "outside [0, 1]"});
+  expect_fail("--activate zygomaticus_major.L=-0.2", {"outside [0, 1]"});
+  expect_fail("--activate zygomaticus_major.L", {"expected MUSCLE=VALUE"});
+  expect_fail("--expression grumpy", {"unknown expression 'grumpy'"});
+  expect_fail("--expression joy --weaken risorius.L=2", {"--weaken", "[0, 1]"});
+  expect_fail("--expression joy --paralyze X", {"unknown side 'X'"});
+  expect_fail("--expression joy --integrator leapfrog", {"unknown integrator 'leapfrog'"});
+  expect_fail("", {"--expression"});
+  const fs::path bad_expr = dir / "bad_expression.json";
+  test::write_file(bad_expr, R"({"activations": {"zygomaticus_major.L": [[0, 0], [0.5, 2]]}})");
+  expect_fail("--expression " + shell_quote(bad_expr.string()),
+              {"bad_expression.json", "outside [0, 1]"});
+  const fs::path broken = dir / "broken.json";
+  test::write_file(broken, "{\"activations\": ");
+  expect_fail("--expression " + shell_quote(broken.string()), {"broken.json", "not valid JSON"});
+  const fs::path unknown = dir / "unknown_muscle.json";
+  test::write_file(unknown, R"({"activations": {"nasalis.L": 0.5}})");
+  expect_fail("--expression " + shell_quote(unknown.string()),
+              {"unknown_muscle.json", "unknown muscle 'nasalis.L'"});
+  const fs::path bad_rig = dir / "bad_rig.json";
+  test::write_file(bad_rig, R"({"muscles": [{"name": "m", "kind": "linear", "side": "R",
+      "origin": 123, "insertion": 61, "width_mm": -2, "thickness_mm": 2}]})");
+  expect_fail("--expression joy --rig " + shell_quote(bad_rig.string()),
+              {"bad_rig.json", "muscle 'm'", "width_mm"});
+  const auto r = run_command(cli("muscles --subdivide 0 --rig /no/such/rig.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(contains(r.err, "/no/such/rig.json")) << r.err;
+  // CLI11 usage errors: missing --out.
+  const auto usage = run_command(cli("simulate --expression joy"));
+  EXPECT_NE(usage.exit_code, 0);
+  EXPECT_TRUE(contains(usage.output(), "--out")) << usage.output();
+}
+
+}  // namespace
+}  // namespace sabiom
