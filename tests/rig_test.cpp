@@ -352,12 +352,11 @@ TEST(RigFile, DuplicateAndMalformed) {
 }
 
 TEST(RigFile, EmptySelectionIsAnError) {
-  const RigSpec spec = parse_rig_spec(
-      one_muscle_rig(R"("kind": "linear", "side": "R",
+  const RigSpec spec = parse_rig_spec(one_muscle_rig(R"("kind": "linear", "side": "R",
                         "origin": {"landmark": 123, "offset_mm": [0, 0, 80]},
                         "insertion": {"landmark": 61, "offset_mm": [0, 0, 80]},
                         "width_mm": 4, "thickness_mm": 3)"),
-      "thin.json");
+                                      "thin.json");
   expect_error([&] { (void)build_rig(*face_tissue(0), spec); },
                {"thin.json", "test_muscle.R", "selects no free node"});
 }
