@@ -382,10 +382,12 @@ int run_simulate(const SimulateArgs& a) {
   if (!lm || !mc) throw file_error(a.out, "cannot write the CSV files");
   const ApexMeasures m = measure_apex(*tissue, rest.x, state.x);
   if (unconverged > 0) {
+    // The implicit integrator may end fast-moving steps short of the tolerance by design (its
+    // reused matrix); residuals above 10 mN mean a pose to treat with care.
     std::ostringstream s;
-    s << "warning: " << unconverged << " of " << steps
-      << " solves stopped short of the Newton tolerance (largest residual " << worst_residual
-      << " N)";
+    s << (worst_residual > 1e-2 ? "warning: " : "note: ") << unconverged << " of " << steps
+      << " solves stopped short of the Newton tolerance " << opt.newton_tolerance_n
+      << " N (largest residual " << worst_residual << " N)";
     progress(s.str());
   }
   Json muscles = Json::array();
