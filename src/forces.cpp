@@ -1,7 +1,10 @@
 #include <omp.h>
 
+#include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <sabiom/forces.hpp>
+#include <stdexcept>
 
 namespace sabiom {
 
@@ -15,9 +18,16 @@ inline Mat3 skew(const Vec3& u) {
   return s;
 }
 
-void add_block(Triplets& t, int i, int j, const Mat3& b) {
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) t.emplace_back(3 * i + r, 3 * j + c, b(r, c));
+inline bool wants_jacobian(const ForceOutput& out) {
+  return out.jacobian != nullptr || out.blocks != nullptr;
+}
+
+void add_block(const ForceOutput& out, int i, int j, const Mat3& b) {
+  if (out.blocks) out.blocks->add(i, j, b);
+  if (out.jacobian) {
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) out.jacobian->emplace_back(3 * i + r, 3 * j + c, b(r, c));
+  }
 }
 
 struct SpringEval {
@@ -42,6 +52,47 @@ inline SpringEval spring_law(const DynamicsOptions& o, const Spring& s, double l
 }
 
 }  // namespace
+
+BlockJacobian::BlockJacobian(const Model& m) {
+  const Tissue& t = m.tissue();
+  const int N = t.num_nodes();
+  std::vector<std::vector<int>> adj(N);
+  auto couple = [&](int i, int j) {
+    adj[i].push_back(j);
+    adj[j].push_back(i);
+  };
+  for (int i = 0; i < N; ++i) adj[i].push_back(i);
+  for (const Spring& s : t.springs) couple(s.i, s.j);
+  for (const Prism& p : t.prisms)
+    for (int a = 0; a < 6; ++a)
+      for (int b = a + 1; b < 6; ++b) couple(p.nodes[a], p.nodes[b]);
+  for (const auto& [u, l] : m.lip_pairs) couple(u, l);
+  row_start.assign(N + 1, 0);
+  for (int i = 0; i < N; ++i) {
+    auto& r = adj[i];
+    std::sort(r.begin(), r.end());
+    r.erase(std::unique(r.begin(), r.end()), r.end());
+    row_start[i + 1] = row_start[i] + static_cast<int>(r.size());
+  }
+  col.reserve(row_start[N]);
+  for (const auto& r : adj) col.insert(col.end(), r.begin(), r.end());
+  values.assign(col.size(), Mat3::Zero());
+}
+
+void BlockJacobian::set_zero() { std::fill(values.begin(), values.end(), Mat3::Zero()); }
+
+int BlockJacobian::slot(int i, int j) const {
+  const auto b = col.begin() + row_start[i], e = col.begin() + row_start[i + 1];
+  const auto it = std::lower_bound(b, e, j);
+  return it != e && *it == j ? static_cast<int>(it - col.begin()) : -1;
+}
+
+void BlockJacobian::add(int i, int j, const Mat3& b) {
+  const int k = slot(i, j);
+  assert(k >= 0 && "block outside the model's pattern");
+  if (k < 0) throw std::logic_error("BlockJacobian::add: block outside the model's pattern");
+  values[k] += b;
+}
 
 void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
   const auto& springs = m.tissue().springs;
@@ -77,8 +128,7 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
     for (double v : es) e += v;
     *out.energy += e;
   }
-  if (out.jacobian) {
-    Triplets& t = *out.jacobian;
+  if (wants_jacobian(out)) {
     for (const Spring& s : springs) {
       const Vec3 d = node(x, s.i) - node(x, s.j);
       const double l = d.norm();
@@ -90,10 +140,10 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
       if (out.definite && transverse < 0) transverse = 0;
       const Mat3 H = out.isotropic ? Mat3(e.slope * Mat3::Identity())
                                    : Mat3(e.slope * uu + transverse * (Mat3::Identity() - uu));
-      add_block(t, s.i, s.i, -H);
-      add_block(t, s.j, s.j, -H);
-      add_block(t, s.i, s.j, H);
-      add_block(t, s.j, s.i, H);
+      add_block(out, s.i, s.i, -H);
+      add_block(out, s.j, s.j, -H);
+      add_block(out, s.i, s.j, H);
+      add_block(out, s.j, s.i, H);
     }
   }
 }
@@ -147,8 +197,7 @@ void add_volume_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
       energy += 0.5 * k2 * dev.squaredNorm();
     }
     energy += 0.5 * kE * dV * dV;
-    if (out.jacobian) {
-      Triplets& t = *out.jacobian;
+    if (wants_jacobian(out)) {
       // Hessian of the prism volume, H[a][b] = d g_a / d p_b, summed over its tets.
       std::array<std::array<Mat3, 6>, 6> H;
       if (!out.definite && !paper && dV != 0) {
@@ -198,7 +247,7 @@ void add_volume_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
             }
           }
           J -= k2 * ((i == j ? 1.0 : 0.0) - 1.0 / 6.0) * Mat3::Identity();
-          add_block(t, pr.nodes[i], pr.nodes[j], J);
+          add_block(out, pr.nodes[i], pr.nodes[j], J);
         }
       }
     }
@@ -215,7 +264,7 @@ void add_restoration_forces(const Model& m, const Eigen::VectorXd& x, ForceOutpu
     const Vec3 d = node(x, i) - t.rest[i];
     out.force->segment<3>(3 * i) -= k * d;
     energy += 0.5 * k * d.squaredNorm();
-    if (out.jacobian) add_block(*out.jacobian, i, i, -k * Mat3::Identity());
+    if (wants_jacobian(out)) add_block(out, i, i, -k * Mat3::Identity());
   }
   if (out.energy) *out.energy += energy;
 }
@@ -238,8 +287,8 @@ void add_muscle_forces(const Model& m, const Eigen::VectorXd& x, const std::vect
         const Vec3 d = r / len;
         out.force->segment<3>(3 * i) += a * d;
         energy += a * len;
-        if (out.jacobian) {
-          add_block(*out.jacobian, i, i, -(a / len) * (Mat3::Identity() - d * d.transpose()));
+        if (wants_jacobian(out)) {
+          add_block(out, i, i, -(a / len) * (Mat3::Identity() - d * d.transpose()));
         }
       } else {
         out.force->segment<3>(3 * i) += a * mu.directions[q];
@@ -257,7 +306,7 @@ void add_damping_forces(const Model& m, const Eigen::VectorXd& x, const Eigen::V
   for (int i = 0; i < t.num_nodes(); ++i) {
     const double g = alpha * t.mass[i];
     out.force->segment<3>(3 * i) -= g * v.segment<3>(3 * i);
-    if (out.jacobian && g != 0) add_block(*out.jacobian, i, i, -g * Mat3::Identity());
+    if (wants_jacobian(out) && g != 0) add_block(out, i, i, -g * Mat3::Identity());
   }
   const double beta = m.options().stiffness_damping_s;
   if (beta > 0) {
@@ -270,12 +319,12 @@ void add_damping_forces(const Model& m, const Eigen::VectorXd& x, const Eigen::V
       const Vec3 fi = -beta * s.stiffness * rate * u;
       out.force->segment<3>(3 * s.i) += fi;
       out.force->segment<3>(3 * s.j) -= fi;
-      if (out.jacobian) {
+      if (wants_jacobian(out)) {
         const Mat3 H = beta * s.stiffness * u * u.transpose();
-        add_block(*out.jacobian, s.i, s.i, -H);
-        add_block(*out.jacobian, s.j, s.j, -H);
-        add_block(*out.jacobian, s.i, s.j, H);
-        add_block(*out.jacobian, s.j, s.i, H);
+        add_block(out, s.i, s.i, -H);
+        add_block(out, s.j, s.j, -H);
+        add_block(out, s.i, s.j, H);
+        add_block(out, s.j, s.i, H);
       }
     }
   }
@@ -295,15 +344,15 @@ void add_lip_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutpu
       out.force->segment<3>(3 * l) += kc * g * n;
       energy += 0.5 * kc * g * g;
     }
-    if (out.jacobian) {
+    if (wants_jacobian(out)) {
       // Always emitted (zero when apart) so that the sparsity pattern does not change.
       const Mat3 H = out.isotropic ? Mat3(kc * Mat3::Identity())
                      : active      ? Mat3(kc * n * n.transpose())
                                    : Mat3::Zero();
-      add_block(*out.jacobian, u, u, -H);
-      add_block(*out.jacobian, l, l, -H);
-      add_block(*out.jacobian, u, l, H);
-      add_block(*out.jacobian, l, u, H);
+      add_block(out, u, u, -H);
+      add_block(out, l, l, -H);
+      add_block(out, u, l, H);
+      add_block(out, l, u, H);
     }
   }
   if (out.energy) *out.energy += energy;
@@ -322,8 +371,8 @@ void add_skull_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOut
       out.force->segment<3>(3 * i) -= k * h * n;
       energy += 0.5 * k * h * h;
     }
-    if (out.jacobian && (h < 0 || out.isotropic)) {
-      add_block(*out.jacobian, i, i,
+    if (wants_jacobian(out) && (h < 0 || out.isotropic)) {
+      add_block(out, i, i,
                 out.isotropic ? Mat3(-k * Mat3::Identity()) : Mat3(-k * n * n.transpose()));
     }
   }

@@ -26,9 +26,78 @@ const char* surface_name(int s) { return s == 0 ? "skin" : s == 1 ? "fascia" : "
 
 }  // namespace
 
+// The reduced (free dof) lower triangle of the system matrix with a fixed pattern, and where each
+// entry of the model's BlockJacobian goes in it, so that it is refilled in place.
+struct ReducedMatrix {
+  Eigen::SparseMatrix<double> A;
+  std::vector<int> entry;  // per block slot: 9 value indices (row-major in the block), -1: dropped
+  std::vector<int> diag;   // per free dof: value index of its diagonal entry
+
+  explicit ReducedMatrix(const Model& m, const BlockJacobian& pattern) {
+    const int nf = static_cast<int>(m.free_nodes.size());
+    const int N = pattern.num_nodes();
+    Triplets t;
+    for (int i = 0; i < N; ++i) {
+      const int fi = m.free_index[i];
+      if (fi < 0) continue;
+      for (int k = pattern.row_start[i]; k < pattern.row_start[i + 1]; ++k) {
+        const int fj = m.free_index[pattern.col[k]];
+        if (fj < 0) continue;
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c)
+            if (3 * fi + r >= 3 * fj + c) t.emplace_back(3 * fi + r, 3 * fj + c, 1.0);
+      }
+    }
+    A.resize(3 * nf, 3 * nf);
+    A.setFromTriplets(t.begin(), t.end());
+    A.makeCompressed();
+    auto index = [&](int row, int column) {
+      const int* inner = A.innerIndexPtr();
+      const int b = A.outerIndexPtr()[column], e = A.outerIndexPtr()[column + 1];
+      const int* it = std::lower_bound(inner + b, inner + e, row);
+      return it != inner + e && *it == row ? static_cast<int>(it - inner) : -1;
+    };
+    entry.assign(9 * pattern.col.size(), -1);
+    for (int i = 0; i < N; ++i) {
+      const int fi = m.free_index[i];
+      if (fi < 0) continue;
+      for (int k = pattern.row_start[i]; k < pattern.row_start[i + 1]; ++k) {
+        const int fj = m.free_index[pattern.col[k]];
+        if (fj < 0) continue;
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c)
+            if (3 * fi + r >= 3 * fj + c) entry[9 * k + 3 * r + c] = index(3 * fi + r, 3 * fj + c);
+      }
+    }
+    diag.resize(3 * nf);
+    for (int q = 0; q < 3 * nf; ++q) diag[q] = index(q, q);
+  }
+
+  // A = diag - J - scale_v Jv (J, Jv: force Jacobians), in place.
+  void fill(const BlockJacobian& J, const BlockJacobian* Jv, double scale_v,
+            const Eigen::VectorXd& d) {
+    double* val = A.valuePtr();
+    std::fill(val, val + A.nonZeros(), 0.0);
+    for (std::size_t k = 0; k < J.values.size(); ++k) {
+      const int* e = &entry[9 * k];
+      const Mat3& b = J.values[k];
+      for (int q = 0; q < 9; ++q)
+        if (e[q] >= 0) val[e[q]] -= b(q / 3, q % 3);
+      if (Jv) {
+        const Mat3& bv = Jv->values[k];
+        for (int q = 0; q < 9; ++q)
+          if (e[q] >= 0) val[e[q]] -= scale_v * bv(q / 3, q % 3);
+      }
+    }
+    for (std::size_t q = 0; q < diag.size(); ++q) val[diag[q]] += d[static_cast<int>(q)];
+  }
+};
+
 struct Simulator::Impl {
   using SpMat = Eigen::SparseMatrix<double>;
   Eigen::CholmodSimplicialLLT<SpMat, Eigen::Lower> llt, llt_static;
+  std::unique_ptr<BlockJacobian> jx, jv;
+  std::unique_ptr<ReducedMatrix> system;
   bool factored = false;
   bool analysed = false, analysed_static = false;
   double factored_h = 0;
@@ -57,29 +126,6 @@ void forces(Ctx& c, const Eigen::VectorXd& x, const std::vector<double>& F, Eige
   add_restoration_forces(c.m, x, out);
   add_muscle_forces(c.m, x, F, out);
   add_lip_contact_forces(c.m, x, out);
-}
-
-// Reduced (free dof) system matrix: diag + scale_k * (-J) + scale_d * (-Jd).
-Eigen::SparseMatrix<double> assemble(const Model& m, const Triplets& kx, const Triplets& kv,
-                                     double scale_v, const Eigen::VectorXd& diag) {
-  const int nf = static_cast<int>(m.free_nodes.size());
-  Triplets t;
-  t.reserve(kx.size() + kv.size() + 3 * nf);
-  auto push = [&](const Triplets& src, double s) {
-    for (const auto& e : src) {
-      const int fi = m.free_index[e.row() / 3], fj = m.free_index[e.col() / 3];
-      if (fi < 0 || fj < 0) continue;
-      const int r = 3 * fi + e.row() % 3, cidx = 3 * fj + e.col() % 3;
-      if (r < cidx) continue;  // lower triangle
-      t.emplace_back(r, cidx, -s * e.value());
-    }
-  };
-  push(kx, 1.0);
-  if (scale_v != 0) push(kv, scale_v);
-  for (int k = 0; k < 3 * nf; ++k) t.emplace_back(k, k, diag[k]);
-  Eigen::SparseMatrix<double> A(3 * nf, 3 * nf);
-  A.setFromTriplets(t.begin(), t.end());
-  return A;
 }
 
 // Removes from the residual the part that active constraints carry (contact reactions).
@@ -332,11 +378,17 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   };
   const bool constant = inertia && o.system_matrix == SystemMatrix::Constant;
   auto refactor = [&](const Eigen::VectorXd& x_at) {
-    Triplets kx, kv;
+    if (!impl_->jx) {
+      impl_->jx = std::make_unique<BlockJacobian>(m);
+      impl_->system = std::make_unique<ReducedMatrix>(m, *impl_->jx);
+    }
+    BlockJacobian& kx = *impl_->jx;
+    if (beta > 0 && !impl_->jv) impl_->jv = std::make_unique<BlockJacobian>(m);
     {
       Timer tm(profile_.forces_s);
+      kx.set_zero();
       Eigen::VectorXd ftmp = Eigen::VectorXd::Zero(3 * N);
-      ForceOutput out{&ftmp, nullptr, &kx, true, constant};
+      ForceOutput out{&ftmp, nullptr, nullptr, true, constant, &kx};
       const Eigen::VectorXd x = constant ? rest_state(m).x : x_at;
       add_spring_forces(m, x, out);
       add_volume_forces(m, x, out);
@@ -344,23 +396,24 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       if (!constant) add_muscle_forces(m, x, F, out);  // not in the constant matrix
       add_lip_contact_forces(m, x, out);
       if (beta > 0) {
+        BlockJacobian& kv = *impl_->jv;
+        kv.set_zero();
         Eigen::VectorXd fd = Eigen::VectorXd::Zero(3 * N);
-        ForceOutput dout{&fd, nullptr, &kv, true};
+        ForceOutput dout{&fd, nullptr, nullptr, true, false, &kv};
         add_damping_forces(m, x, Eigen::VectorXd::Zero(3 * N), dout);
         for (int i = 0; i < N; ++i) {  // keep only the stiffness-proportional part
           const double g = alpha * t.mass[i];
-          if (g != 0)
-            for (int rr = 0; rr < 3; ++rr) kv.emplace_back(3 * i + rr, 3 * i + rr, g);
+          if (g != 0) kv.add(i, i, g * Mat3::Identity());
         }
       }
     }
-    Eigen::SparseMatrix<double> A;
+    Eigen::SparseMatrix<double>& A = impl_->system->A;
     {
       Timer tm(profile_.assembly_s);
       const Eigen::VectorXd diag = inertia
                                        ? Eigen::VectorXd(mass_diag * (1.0 / (h * h) + alpha / h))
                                        : Eigen::VectorXd(Eigen::VectorXd::Zero(3 * nf));
-      A = assemble(m, kx, kv, inertia ? 1.0 / h : 0.0, diag);
+      impl_->system->fill(kx, beta > 0 ? impl_->jv.get() : nullptr, inertia ? 1.0 / h : 0.0, diag);
     }
     Timer tm(profile_.factorization_s);
     auto& llt = inertia ? impl_->llt : impl_->llt_static;

@@ -152,5 +152,41 @@ TEST_F(ForcesTest, GradientFormIsTheEnergyGradient) {
   EXPECT_NEAR(dE, -f.dot(dir), 1e-5 * std::abs(f.dot(dir)) + 1e-12);
 }
 
+TEST_F(ForcesTest, BlockJacobianHoldsTheSameMatrixAsTheTriplets) {
+  // The implicit solvers assemble into the model's fixed block pattern; every term (exact and
+  // definite forms, muscle layer on) must land in it with the same values as the triplets.
+  DynamicsOptions o;
+  o.volume_muscle = true;
+  o.stiffness_damping_s = 0.02;
+  auto m = model(o);
+  const Eigen::VectorXd x = deformed(*m, 3e-4);
+  const std::vector<double> F = {1.5};
+  for (bool definite : {false, true}) {
+    Triplets trip;
+    BlockJacobian blocks(*m);
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
+    ForceOutput out{&f, nullptr, &trip, definite, false, &blocks};
+    add_spring_forces(*m, x, out);
+    add_volume_forces(*m, x, out);
+    add_restoration_forces(*m, x, out);
+    add_muscle_forces(*m, x, F, out);
+    add_lip_contact_forces(*m, x, out);
+    add_damping_forces(*m, x, x - rest_state(*m).x, out);
+    const int n = static_cast<int>(x.size());
+    Eigen::SparseMatrix<double> J(n, n), B(n, n);
+    J.setFromTriplets(trip.begin(), trip.end());
+    Triplets from_blocks;
+    for (int i = 0; i < blocks.num_nodes(); ++i)
+      for (int k = blocks.row_start[i]; k < blocks.row_start[i + 1]; ++k)
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c)
+            from_blocks.emplace_back(3 * i + r, 3 * blocks.col[k] + c, blocks.values[k](r, c));
+    B.setFromTriplets(from_blocks.begin(), from_blocks.end());
+    ASSERT_GT(J.norm(), 0);
+    EXPECT_LT((J - B).norm(), 1e-12 * J.norm()) << (definite ? "definite" : "exact");
+    EXPECT_LT(blocks.col.size(), 60u * static_cast<std::size_t>(m->num_nodes())) << "sparse";
+  }
+}
+
 }  // namespace
 }  // namespace sabiom

@@ -14,6 +14,25 @@ namespace sabiom {
 
 using Triplets = std::vector<Eigen::Triplet<double>>;
 
+// A node-level sparse matrix of 3x3 blocks with the fixed pattern of a model: every node pair
+// that a force term couples (springs, the corners of each prism, lip seam pairs) and the
+// diagonal. Force terms accumulate their Jacobian blocks into it without triplets or sorting, so
+// the implicit solvers can refill a prepared sparse matrix in place.
+class BlockJacobian {
+ public:
+  explicit BlockJacobian(const Model& m);
+  void set_zero();
+  // Adds b to block (i, j), which must be in the pattern (asserted).
+  void add(int i, int j, const Mat3& b);
+  // Index of block (i, j) in `values`, or -1 when it is not in the pattern.
+  [[nodiscard]] int slot(int i, int j) const;
+  [[nodiscard]] int num_nodes() const { return static_cast<int>(row_start.size()) - 1; }
+
+  std::vector<int> row_start;  // CSR over nodes: blocks of row i are [row_start[i], row_start[i+1])
+  std::vector<int> col;        // column node of each block, sorted within a row
+  std::vector<Mat3> values;
+};
+
 struct ForceOutput {
   Eigen::VectorXd* force = nullptr;  // required
   double* energy = nullptr;          // optional
@@ -22,6 +41,7 @@ struct ForceOutput {
   // With `isotropic` (implies definite) springs and the lip penalty give c I blocks instead of
   // their tangent: the constant, over-stiff matrix of projective dynamics.
   bool isotropic = false;
+  BlockJacobian* blocks = nullptr;  // optional, the Jacobian into a fixed block pattern
 };
 
 // g_i, equation (2) (linear) or the biphasic law. Energy: sum of spring potentials.
