@@ -377,6 +377,10 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     return res.lpNorm<Eigen::Infinity>();
   };
   const bool constant = inertia && o.system_matrix == SystemMatrix::Constant;
+  // Static solve: when a Newton step makes no progress (its Hessian is modified to be definite,
+  // and contact switches on and off), the matrix gets a growing multiple of the mass matrix
+  // (Levenberg-Marquardt: shorter, more gradient-like steps), relaxed again after good steps.
+  double reg = 0;
   auto refactor = [&](const Eigen::VectorXd& x_at) {
     if (!impl_->jx) {
       impl_->jx = std::make_unique<BlockJacobian>(m);
@@ -410,9 +414,10 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     Eigen::SparseMatrix<double>& A = impl_->system->A;
     {
       Timer tm(profile_.assembly_s);
+      // The static solve's Levenberg-Marquardt term: mass x reg, a pseudo-inertia [1/s^2].
       const Eigen::VectorXd diag = inertia
                                        ? Eigen::VectorXd(mass_diag * (1.0 / (h * h) + alpha / h))
-                                       : Eigen::VectorXd(Eigen::VectorXd::Zero(3 * nf));
+                                       : Eigen::VectorXd(mass_diag * reg);
       impl_->system->fill(kx, beta > 0 ? impl_->jv.get() : nullptr, inertia ? 1.0 / h : 0.0, diag);
     }
     Timer tm(profile_.factorization_s);
@@ -450,6 +455,8 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   // projective-dynamics trade: a step may end unconverged during fast motion and the iteration
   // goes on from there in the next step, so a held pose still converges to its equilibrium).
   const int max_it = constant ? o.constant_max_iterations : o.newton_max_iterations;
+  const int aa_m = constant ? o.anderson_history : 0;
+  std::vector<Eigen::VectorXd> hist_x, hist_g;  // Anderson: free-dof iterates and their steps
   for (int it = 0; it < max_it && (norm >= o.newton_tolerance_n || (inertia && it == 0)); ++it) {
     stats.iterations = it + 1;
     for (int q = 0; q < nf; ++q) rf.segment<3>(3 * q) = r.segment<3>(3 * m.free_nodes[q]);
@@ -462,7 +469,44 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     double step = 1.0, phi_t = phi, norm_t = norm;
     Eigen::VectorXd xt, rt(3 * N);
     bool accepted = false;
-    for (int ls = 0; ls < 12; ++ls) {
+    if (aa_m > 0) {
+      // Anderson acceleration of the fixed-point map x -> x + dx(x): the combination of the
+      // last iterates whose steps cancel best; kept only when it lowers Phi, else a restart.
+      Eigen::VectorXd xf(3 * nf);
+      for (int q = 0; q < nf; ++q) xf.segment<3>(3 * q) = x.segment<3>(3 * m.free_nodes[q]);
+      hist_x.push_back(xf);
+      hist_g.push_back(dx);
+      if (static_cast<int>(hist_x.size()) > aa_m + 1) {
+        hist_x.erase(hist_x.begin());
+        hist_g.erase(hist_g.begin());
+      }
+      const int k = static_cast<int>(hist_x.size()) - 1;
+      if (k >= 1) {
+        Eigen::MatrixXd dF(3 * nf, k), dG(3 * nf, k);
+        for (int j = 0; j < k; ++j) {
+          dF.col(j) = hist_g[j + 1] - hist_g[j];
+          dG.col(j) = hist_x[j + 1] + hist_g[j + 1] - hist_x[j] - hist_g[j];
+        }
+        Eigen::MatrixXd FtF = dF.transpose() * dF;
+        FtF.diagonal().array() += 1e-12 * FtF.trace() + 1e-300;
+        const Eigen::VectorXd gamma = FtF.ldlt().solve(dF.transpose() * dx);
+        const Eigen::VectorXd xa = xf + dx - dG * gamma;
+        xt = x;
+        for (int q = 0; q < nf; ++q) xt.segment<3>(3 * m.free_nodes[q]) = xa.segment<3>(3 * q);
+        {
+          Timer tm(profile_.constraints_s);
+          stats.constrained = project_constraints(m, xt, nullptr, false);
+        }
+        norm_t = evaluate(xt, rt, phi_t);
+        if (phi_t < phi) {
+          accepted = true;
+        } else {
+          hist_x.clear();
+          hist_g.clear();
+        }
+      }
+    }
+    for (int ls = 0; ls < 12 && !accepted; ++ls) {
       xt = x;
       for (int q = 0; q < nf; ++q)
         xt.segment<3>(3 * m.free_nodes[q]) += step * dx.segment<3>(3 * q);
@@ -482,6 +526,12 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     }
     ++fresh;
     if (!accepted) {
+      if (!inertia && reg < 1e12) {
+        reg = reg == 0 ? 1e5 : 10 * reg;
+        refactor(x);
+        fresh = 0;
+        continue;
+      }
       if (fresh > 1 && !constant) {  // a stale factorisation: refresh it here and try again
         refactor(x);
         fresh = 0;
@@ -490,6 +540,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       break;  // no progress even with a fresh Hessian
     }
     const double ratio = norm_t / norm;
+    if (!inertia && reg > 0 && step == 1.0) reg = reg <= 1e5 ? 0 : reg / 10;
     x = xt;
     r = rt;
     phi = phi_t;

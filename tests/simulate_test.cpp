@@ -67,14 +67,14 @@ struct Apex {
 };
 
 Apex static_apex(int level, const std::vector<double>& activation,
-                 const std::vector<double>& scales = {}) {
+                 const std::vector<double>& scales = {}, int increments = 1) {
   const Fitted& f = fitted(level);
   Simulator sim(f.model);
   State s = rest_state(*f.model);
   Apex a;
   a.rest = s.x;
   const auto t0 = std::chrono::steady_clock::now();
-  a.stats = solve_static_ramped(sim, s, make_controls(f.rig, activation, scales), 1);
+  a.stats = solve_static_ramped(sim, s, make_controls(f.rig, activation, scales), increments);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   a.x = s.x;
   a.m = measure_apex(*f.tissue, a.rest, a.x);
@@ -127,7 +127,10 @@ void print(const char* what, const ApexMeasures& m) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Each muscle alone at full activation (level 0: the directions, quickly).
+// The acceptance figures are for level 1; under the sanitizer (several times slower) level 0.
+int expression_level() { return sanitizer_build() ? 0 : 1; }
+
+// Each muscle alone at full activation, at level 1.
 
 struct MuscleCase {
   const char* muscle;
@@ -215,12 +218,13 @@ class MuscleAlone : public ::testing::TestWithParam<MuscleCase> {};
 
 TEST_P(MuscleAlone, MovesItsInsertionTheAnatomicalWay) {
   const MuscleCase& c = GetParam();
-  const Fitted& f = fitted(0);
+  const int L = expression_level();
+  const Fitted& f = fitted(L);
   const int k = f.rig.find(c.muscle);
   ASSERT_GE(k, 0) << c.muscle;
   std::vector<double> act(f.rig.muscles.size(), 0.0);
   act[k] = 1.0;
-  const Apex a = static_apex(0, act);
+  const Apex a = static_apex(L, act, {}, 2);  // in two load steps, as `simulate` would
   print(c.muscle, a.m);
   EXPECT_LT(a.stats.residual_n, 0.5) << "static solve residual (a failed solve)";
   c.check(a, f.rig.muscles[k]);
@@ -236,8 +240,6 @@ INSTANTIATE_TEST_SUITE_P(Rig, MuscleAlone, ::testing::ValuesIn(kCases),
 
 // ---------------------------------------------------------------------------------------------
 // The expressions at level 1 (the acceptance figures).
-
-int expression_level() { return sanitizer_build() ? 0 : 1; }
 
 TEST(Expressions, NeutralIsRest) {
   const Apex& a = expression_apex(0, "neutral");

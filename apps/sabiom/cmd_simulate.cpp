@@ -11,6 +11,7 @@
 #include <sabiom/expression.hpp>
 #include <sabiom/measures.hpp>
 #include <sabiom/mesh_io.hpp>
+#include <sabiom/playback.hpp>
 #include <sabiom/rig.hpp>
 #include <sabiom/simulator.hpp>
 #include <sstream>
@@ -95,30 +96,6 @@ struct RigArgs {
     return build_rig(t, load_rig_spec(rig.empty() ? default_rig_path() : rig));
   }
 };
-
-// A stable explicit step for the explicit integrators: half the smallest sqrt(m / k) over the
-// free nodes, k the summed stiffness of the springs at the node plus its volume stiffness.
-double explicit_time_step(const Model& m) {
-  const Tissue& t = m.tissue();
-  std::vector<double> k(t.num_nodes(), 0.0);
-  for (const Spring& s : t.springs) {
-    k[s.i] += s.stiffness;
-    k[s.j] += s.stiffness;
-  }
-  for (std::size_t e = 0; e < t.prisms.size(); ++e) {
-    // volume stiffness ~ K A^2 / V per node
-    const Prism& p = t.prisms[e];
-    const double A = triangle_area(t.rest[p.nodes[0]], t.rest[p.nodes[1]], t.rest[p.nodes[2]]);
-    const double kv = m.k1_energy[e] * A * A / 9.0;
-    for (int q : p.nodes) k[q] += kv;
-  }
-  double dt = 1e-3;
-  for (int i = 0; i < t.num_nodes(); ++i) {
-    if (t.fixed[i] || k[i] <= 0) continue;
-    dt = std::min(dt, 0.5 * std::sqrt(t.mass[i] / k[i]));
-  }
-  return dt;
-}
 
 Json measures_json(const ApexMeasures& a) {
   auto motion = [](const LandmarkMotion& m) {
@@ -250,35 +227,20 @@ int run_simulate(const SimulateArgs& a) {
   for (const auto& [name, value] : acts) timeline.set_constant(rig, name, value);
   const std::vector<double> scales = muscle_scales(rig, imp);
 
-  const int frames = std::max(1, static_cast<int>(std::lround(duration * a.fps))) + 1;
-  const double frame_dt = 1.0 / a.fps;
-  DynamicsOptions opt;
-  opt.integrator = integ;
-  if (a.tolerance_n > 0) opt.newton_tolerance_n = a.tolerance_n;
-  if (a.max_iterations > 0) opt.newton_max_iterations = a.max_iterations;
-  double dt = a.dt_s;
-  if (dt < 0 || !std::isfinite(dt)) throw Error("--dt must be > 0");
-  if (dt == 0) {
-    dt = integ == Integrator::BackwardEuler ? 0.005 : frame_dt;
-    if (integ == Integrator::SymplecticEuler || integ == Integrator::RK4) {
-      const Model probe(tissue, rig.loads(), opt);
-      dt = explicit_time_step(probe) * (integ == Integrator::RK4 ? 2.0 : 1.0);
-    }
-  }
-  const int steps_per_frame = integ == Integrator::Static
-                                  ? 1
-                                  : std::max(1, static_cast<int>(std::ceil(frame_dt / dt - 1e-9)));
-  opt.time_step_s = integ == Integrator::Static ? frame_dt : frame_dt / steps_per_frame;
-  auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
-  Simulator sim(model);
-  State state = rest_state(*model);
-  const State rest = state;
+  PlaybackOptions po;
+  po.duration_s = duration;
+  po.fps = a.fps;
+  po.dt_s = a.dt_s;
+  po.dynamics.integrator = integ;
+  if (a.tolerance_n > 0) po.dynamics.newton_tolerance_n = a.tolerance_n;
+  if (a.max_iterations > 0) po.dynamics.newton_max_iterations = a.max_iterations;
+  if (po.dt_s < 0 || !std::isfinite(po.dt_s)) throw Error("--dt must be > 0");
+  const int frames = static_cast<int>(std::lround(duration * a.fps)) + 1;
   {
     std::ostringstream s;
     s << "expression '" << expr.name << "', " << rig.muscles.size() << " muscles, "
-      << tissue->num_nodes() << " nodes, " << a.integrator;
-    if (integ != Integrator::Static) s << " with dt = " << opt.time_step_s * 1e3 << " ms";
-    s << ", " << frames << " frames over " << duration << " s";
+      << tissue->num_nodes() << " nodes, " << a.integrator << ", " << frames << " frames over "
+      << duration << " s";
     progress(s.str());
   }
 
@@ -293,17 +255,17 @@ int run_simulate(const SimulateArgs& a) {
   mc << "t_s,muscle,input,force_n\n";
   const int landmarks = tissue->face.landmark_vertices;
   const double setup_s = seconds_since(t_setup);
-  double simulate_s = 0, output_s = 0;
-  std::vector<double> act = timeline.at(0.0);
-  double worst_residual = 0;
-  int unconverged = 0;
-  std::int64_t steps = 0;
+  std::vector<double> act;
+  const int report_every = std::max(1, (frames - 1) / 10);
+  double loop_s = 0;
+  const auto t_loop = Clock::now();
 
-  auto write_frame = [&](int f) {
-    const auto t0 = Clock::now();
-    const double t = state.time_s;
+  auto write_frame = [&](const PlaybackFrame& fr) {
+    const State& state = *fr.state;
+    const double t = fr.t_s;
+    act = fr.activation;
     char name[64];
-    std::snprintf(name, sizeof name, "frame_%04d.%s", f, a.format.c_str());
+    std::snprintf(name, sizeof name, "frame_%04d.%s", fr.index, a.format.c_str());
     const std::string path = (fs::path(a.out) / "frames" / name).string();
     std::vector<Vec3> pos(tissue->num_nodes());
     for (int i = 0; i < tissue->num_nodes(); ++i) pos[i] = state.x.segment<3>(3 * i);
@@ -323,59 +285,28 @@ int run_simulate(const SimulateArgs& a) {
       lm << buf;
     }
     for (std::size_t k = 0; k < rig.muscles.size(); ++k) {
-      std::snprintf(buf, sizeof buf, "%.4f,%s,%.6g,%.6g\n", t, rig.muscles[k].name.c_str(), act[k],
-                    state.muscle[k].force_n);
+      std::snprintf(buf, sizeof buf, "%.4f,%s,%.6g,%.6g\n", t, rig.muscles[k].name.c_str(),
+                    fr.activation[k], state.muscle[k].force_n);
       mc << buf;
     }
-    output_s += seconds_since(t0);
-  };
-
-  auto note_stats = [&](const StepStats& st) {
-    worst_residual = std::max(worst_residual, st.residual_n);
-    if (!st.converged) ++unconverged;
-  };
-  const int report_every = std::max(1, (frames - 1) / 10);
-  for (int f = 0; f < frames; ++f) {
-    if (f > 0 || integ == Integrator::Static) {
-      const auto t0 = Clock::now();
-      const double t_frame = f * frame_dt;
-      if (integ == Integrator::Static) {
-        act = timeline.at(t_frame);
-        const Controls c = make_controls(rig, act, scales);
-        bool same = true;
-        for (std::size_t k = 0; k < c.input_n.size(); ++k)
-          same = same && c.input_n[k] == state.muscle[k].force_n;
-        if (!same || f == 0) {
-          // Ramp from the last frame's forces: load steps of at most a quarter of F_max.
-          double jump = 0;
-          for (std::size_t k = 0; k < c.input_n.size(); ++k)
-            jump = std::max(jump, std::abs(c.input_n[k] - state.muscle[k].force_n) /
-                                      std::max(rig.muscles[k].f_max_n, 1e-12));
-          const int inc = std::max(1, static_cast<int>(std::ceil(jump / 0.25 - 1e-9)));
-          const StepStats st = solve_static_ramped(sim, state, c, inc);
-          steps += inc;
-          note_stats(st);
-        }
-        state.time_s = t_frame;
-        state.step = f;
-      } else {
-        for (int s = 0; s < steps_per_frame; ++s) {
-          act = timeline.at(state.time_s + 0.5 * opt.time_step_s);
-          note_stats(sim.step(state, make_controls(rig, act, scales)));
-          ++steps;
-        }
-        act = timeline.at(state.time_s);
-      }
-      simulate_s += seconds_since(t0);
+    if (fr.index % report_every == 0 || fr.index == frames - 1) {
+      char line[128];
+      std::snprintf(line, sizeof line, "frame %d/%d (t = %.3f s), %.1f s so far", fr.index + 1,
+                    frames, t, seconds_since(t_loop));
+      progress(line);
     }
-    write_frame(f);
-    if (f % report_every == 0 || f == frames - 1) {
-      char buf[128];
-      std::snprintf(buf, sizeof buf, "frame %d/%d (t = %.3f s), %.1f s so far", f + 1, frames,
-                    state.time_s, simulate_s);
-      progress(buf);
-    }
-  }
+  };
+  const PlaybackResult run = play(tissue, rig, timeline, scales, po, write_frame);
+  loop_s = seconds_since(t_loop);
+  const double simulate_s = run.simulate_s;
+  double output_s = loop_s - simulate_s;
+  const State& state = run.final_state;
+  const State& rest = run.rest_state;
+  const std::int64_t steps = run.steps;
+  const int unconverged = run.unconverged;
+  const double worst_residual = run.worst_residual_n;
+  DynamicsOptions opt = po.dynamics;
+  opt.time_step_s = run.time_step_s;
   const auto t_out = Clock::now();
   lm.close();
   mc.close();
@@ -428,7 +359,7 @@ int run_simulate(const SimulateArgs& a) {
   std::printf("wrote %d frames, landmarks.csv, muscles.csv and summary.json to %s\n", frames,
               a.out.c_str());
   if (a.profile) {
-    const StageProfile& p = sim.profile();
+    const StageProfile& p = run.profile;
     const Json stages = {{"forces_s", p.forces_s},
                          {"assembly_s", p.assembly_s},
                          {"factorization_s", p.factorization_s},

@@ -86,6 +86,9 @@ struct DynamicsOptions {
   double newton_tolerance_n = 1e-5;
   int newton_max_iterations = 100;
   int constant_max_iterations = 30;  // per step, with SystemMatrix::Constant
+  // Anderson acceleration of the iterations with SystemMatrix::Constant: the number of past
+  // iterates combined (0: off).
+  int anderson_history = 5;
   // Blow-up detection.
   double max_displacement_m = 0.05;   // from rest [m]
   double max_kinetic_energy_j = 1.0;  // [J]

@@ -1,0 +1,70 @@
+// Playing an expression: the simulation loop shared by `sabiom simulate`, `sabiom demo`, the
+// exports and the viewer. It steps a Simulator through a Timeline of activations and hands each
+// output frame (at a fixed frame rate) to a callback, so that callers stream frames to disk or
+// keep them, as they need.
+#pragma once
+
+#include <Eigen/Core>
+#include <functional>
+#include <memory>
+#include <sabiom/expression.hpp>
+#include <sabiom/measures.hpp>
+#include <sabiom/rig.hpp>
+#include <sabiom/simulator.hpp>
+#include <vector>
+
+namespace sabiom {
+
+struct PlaybackOptions {
+  double duration_s = 1.0;  // simulated time [s]
+  double fps = 30.0;        // output frames per second [1/s]
+  // The model's options (integrator, tolerance, ...); time_step_s is replaced: `dt_s` rounded
+  // down to divide the frame interval (backward Euler and explicit integrators), or the frame
+  // interval (static: one equilibrium per frame).
+  DynamicsOptions dynamics;
+  double dt_s = 0;  // 0: 5 ms for backward Euler, a stable estimate for the explicit ones [s]
+  // Static frames: the load goes up in increments of at most this fraction of F_max per solve.
+  double static_increment = 0.25;  // [-]
+};
+
+struct PlaybackFrame {
+  int index = 0;
+  double t_s = 0;
+  const State* state = nullptr;    // the state at t_s
+  std::vector<double> activation;  // per rig muscle, in [0, 1]
+  std::vector<double> input_n;     // per rig muscle, the input force u [N]
+};
+
+struct PlaybackResult {
+  State final_state;
+  State rest_state;
+  ApexMeasures apex;  // final frame against rest (needs MediaPipe topology; zero otherwise)
+  int frames = 0;
+  std::int64_t steps = 0;
+  int unconverged = 0;  // solves that stopped short of the tolerance
+  double worst_residual_n = 0;
+  double time_step_s = 0;  // the step used
+  double simulate_s = 0;   // wall time of the stepping loop alone [s]
+  double callback_s = 0;   // wall time in the frame callback [s]
+  StageProfile profile;
+};
+
+// A stable time step estimate for the explicit integrators on this model [s].
+[[nodiscard]] double explicit_time_step(const Model& model);
+
+// Plays `timeline` (activations per rig muscle over time, force scales `scales` per muscle: see
+// muscle_scales) on `tissue` from rest, calling `on_frame` for frames 0..round(duration*fps).
+// Throws SimulationError on numerical failure (frames already handed over stay valid).
+PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const Timeline& timeline,
+                    const std::vector<double>& scales, const PlaybackOptions& options,
+                    const std::function<void(const PlaybackFrame&)>& on_frame = {});
+
+// The static equilibrium for held activations (per rig muscle), from rest, ramped in load steps
+// of at most `increment` x F_max. Returns the positions (3N).
+[[nodiscard]] Eigen::VectorXd static_pose(std::shared_ptr<const Tissue> tissue, const Rig& rig,
+                                          const std::vector<double>& activation,
+                                          const std::vector<double>& scales = {},
+                                          DynamicsOptions dynamics = {}, double increment = 0.25,
+                                          StepStats* stats = nullptr);
+
+}  // namespace sabiom

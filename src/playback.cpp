@@ -1,0 +1,146 @@
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sabiom/mesh.hpp>
+#include <sabiom/playback.hpp>
+
+namespace sabiom {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// Load increments so that no muscle's input moves by more than `increment` x F_max per solve.
+int increments_for(const Rig& rig, const Controls& c, const State& s, double increment) {
+  double jump = 0;
+  for (std::size_t k = 0; k < c.input_n.size(); ++k)
+    jump = std::max(jump, std::abs(c.input_n[k] - s.muscle[k].force_n) /
+                              std::max(rig.muscles[k].f_max_n, 1e-12));
+  return std::max(1, static_cast<int>(std::ceil(jump / increment - 1e-9)));
+}
+
+}  // namespace
+
+// Half the smallest sqrt(m/k) over the free nodes, k the summed stiffness of the springs at the
+// node plus its volume stiffness.
+double explicit_time_step(const Model& m) {
+  const Tissue& t = m.tissue();
+  std::vector<double> k(t.num_nodes(), 0.0);
+  for (const Spring& s : t.springs) {
+    k[s.i] += s.stiffness;
+    k[s.j] += s.stiffness;
+  }
+  for (std::size_t e = 0; e < t.prisms.size(); ++e) {
+    // volume stiffness ~ K A^2 / V per node
+    const Prism& p = t.prisms[e];
+    const double A = triangle_area(t.rest[p.nodes[0]], t.rest[p.nodes[1]], t.rest[p.nodes[2]]);
+    const double kv = m.k1_energy[e] * A * A / 9.0;
+    for (int q : p.nodes) k[q] += kv;
+  }
+  double dt = 1e-3;
+  for (int i = 0; i < t.num_nodes(); ++i) {
+    if (t.fixed[i] || k[i] <= 0) continue;
+    dt = std::min(dt, 0.5 * std::sqrt(t.mass[i] / k[i]));
+  }
+  return dt;
+}
+
+PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const Timeline& timeline,
+                    const std::vector<double>& scales, const PlaybackOptions& po,
+                    const std::function<void(const PlaybackFrame&)>& on_frame) {
+  if (!(po.fps > 0) || !std::isfinite(po.fps)) throw Error("playback: fps must be > 0");
+  if (!(po.duration_s >= 0) || !std::isfinite(po.duration_s))
+    throw Error("playback: duration must be >= 0 s");
+  if (po.dt_s < 0 || !std::isfinite(po.dt_s)) throw Error("playback: the time step must be > 0");
+  if (!(po.static_increment > 0)) throw Error("playback: static_increment must be > 0");
+  const Integrator integ = po.dynamics.integrator;
+  const int frames = std::max(0, static_cast<int>(std::lround(po.duration_s * po.fps))) + 1;
+  const double frame_dt = 1.0 / po.fps;
+  DynamicsOptions opt = po.dynamics;
+  double dt = po.dt_s;
+  if (dt == 0) {
+    dt = integ == Integrator::BackwardEuler ? 0.005 : frame_dt;
+    if (integ == Integrator::SymplecticEuler || integ == Integrator::RK4) {
+      const Model probe(tissue, rig.loads(), opt);
+      dt = explicit_time_step(probe) * (integ == Integrator::RK4 ? 2.0 : 1.0);
+    }
+  }
+  const int steps_per_frame = integ == Integrator::Static
+                                  ? 1
+                                  : std::max(1, static_cast<int>(std::ceil(frame_dt / dt - 1e-9)));
+  opt.time_step_s = integ == Integrator::Static ? frame_dt : frame_dt / steps_per_frame;
+  auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
+  Simulator sim(model);
+  PlaybackResult res;
+  res.time_step_s = opt.time_step_s;
+  res.frames = frames;
+  State state = rest_state(*model);
+  res.rest_state = state;
+  std::vector<double> act = timeline.at(0.0);
+  auto note = [&](const StepStats& st) {
+    res.worst_residual_n = std::max(res.worst_residual_n, st.residual_n);
+    if (!st.converged) ++res.unconverged;
+  };
+  for (int f = 0; f < frames; ++f) {
+    if (f > 0 || integ == Integrator::Static) {
+      const auto t0 = Clock::now();
+      const double t_frame = f * frame_dt;
+      if (integ == Integrator::Static) {
+        act = timeline.at(t_frame);
+        const Controls c = make_controls(rig, act, scales);
+        bool same = true;
+        for (std::size_t k = 0; k < c.input_n.size(); ++k)
+          same = same && c.input_n[k] == state.muscle[k].force_n;
+        if (!same || f == 0) {
+          const int inc = increments_for(rig, c, state, po.static_increment);
+          note(solve_static_ramped(sim, state, c, inc));
+          res.steps += inc;
+        }
+        state.time_s = t_frame;
+        state.step = f;
+      } else {
+        for (int s = 0; s < steps_per_frame; ++s) {
+          act = timeline.at(state.time_s + 0.5 * opt.time_step_s);
+          note(sim.step(state, make_controls(rig, act, scales)));
+          ++res.steps;
+        }
+        act = timeline.at(state.time_s);
+      }
+      res.simulate_s += seconds_since(t0);
+    }
+    if (on_frame) {
+      const auto t0 = Clock::now();
+      PlaybackFrame fr;
+      fr.index = f;
+      fr.t_s = state.time_s;
+      fr.state = &state;
+      fr.activation = act;
+      fr.input_n = make_controls(rig, act, scales).input_n;
+      on_frame(fr);
+      res.callback_s += seconds_since(t0);
+    }
+  }
+  if (tissue->face.mediapipe_topology) res.apex = measure_apex(*tissue, res.rest_state.x, state.x);
+  res.profile = sim.profile();
+  res.final_state = std::move(state);
+  return res;
+}
+
+Eigen::VectorXd static_pose(std::shared_ptr<const Tissue> tissue, const Rig& rig,
+                            const std::vector<double>& activation,
+                            const std::vector<double>& scales, DynamicsOptions dynamics,
+                            double increment, StepStats* stats) {
+  dynamics.integrator = Integrator::Static;
+  auto model = std::make_shared<const Model>(tissue, rig.loads(), dynamics);
+  Simulator sim(model);
+  State s = rest_state(*model);
+  const Controls c = make_controls(rig, activation, scales);
+  const StepStats st = solve_static_ramped(sim, s, c, increments_for(rig, c, s, increment));
+  if (stats) *stats = st;
+  return s.x;
+}
+
+}  // namespace sabiom
