@@ -28,6 +28,13 @@ find_library(SUITESPARSE_CONFIG_LIBRARY suitesparseconfig REQUIRED)
 add_library(sabiom_cholmod INTERFACE)
 target_include_directories(sabiom_cholmod INTERFACE ${CHOLMOD_INCLUDE_DIR})
 target_link_libraries(sabiom_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${SUITESPARSE_CONFIG_LIBRARY})
+# Images and rendering: libpng, and libepoxy for OpenGL 3.3 core and EGL (headless Mesa llvmpipe).
+find_package(PNG REQUIRED)
+find_path(EPOXY_INCLUDE_DIR epoxy/gl.h REQUIRED)
+find_library(EPOXY_LIBRARY epoxy REQUIRED)
+# Movies: libav (FFmpeg) for MP4 (H.264 through libx264, else MPEG-4 part 2).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBAV REQUIRED libavformat libavcodec libswscale libavutil)
 
 set(SABIOM_WARNINGS -Wall -Wextra -Wpedantic)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
@@ -51,6 +58,11 @@ target_compile_definitions(sabiom PRIVATE SABIOM_DATA_DIR="${CMAKE_INSTALL_FULL_
 target_link_libraries(sabiom PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json
   $<BUILD_INTERFACE:sabiom_cholmod> OpenMP::OpenMP_CXX)
 target_include_directories(sabiom PRIVATE ${CHOLMOD_INCLUDE_DIR})
+# Full library paths: exported as such (LINK_ONLY) for static consumers of the installed package.
+target_link_libraries(sabiom PRIVATE ${PNG_LIBRARIES} ${EPOXY_LIBRARY})
+target_include_directories(sabiom PRIVATE ${PNG_INCLUDE_DIRS} ${EPOXY_INCLUDE_DIR})
+target_link_libraries(sabiom PRIVATE ${LIBAV_LINK_LIBRARIES})
+target_include_directories(sabiom PRIVATE ${LIBAV_INCLUDE_DIRS})
 if(NOT BUILD_SHARED_LIBS)
   # Static consumers of the installed package need CHOLMOD and OpenMP too.
   target_link_libraries(sabiom INTERFACE $<INSTALL_INTERFACE:${CHOLMOD_LIBRARY};${SUITESPARSE_CONFIG_LIBRARY}>)

@@ -17,12 +17,20 @@ FACE_VERSION="0.4.1657299874"
 FACE_SHA256="c08a7e0742a326285da666cf81d77c8b6f3a181a2ee948cadaf166008e0d3bc7"
 CACHE="${XDG_CACHE_HOME:-$HOME/.cache}/sabiom"
 FACE_DIR="$CACHE/npm/node_modules/$FACE_PKG"
+# The Khronos glTF validator (Apache-2.0), for the tests of `sabiom export`.
+VALIDATOR_PKG="gltf-validator"
+VALIDATOR_VERSION="2.0.0-dev.3.10"
+VALIDATOR_SHA256="4e03dbdc3bc0d1342afd5d2d7ae341a7e3474502ccb872b02dbbaddaee0fdec6"
+VALIDATOR_DIR="$CACHE/npm/node_modules/$VALIDATOR_PKG"
 
 log() { printf '[setup] %s\n' "$*"; }
 
 PACKAGES=(build-essential cmake ninja-build pkg-config git ca-certificates
   libeigen3-dev libsuitesparse-dev libcli11-dev nlohmann-json3-dev libtinygltf-dev
-  libgtest-dev libgmock-dev libbenchmark-dev clang-format)
+  libgtest-dev libgmock-dev libbenchmark-dev clang-format
+  libpng-dev libepoxy-dev libegl-dev libegl1 libgl1-mesa-dri
+  libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
+  chromium fonts-dejavu-core)
 
 install_packages() {
   local missing=()
@@ -68,6 +76,30 @@ install_face() {
   log "default face verified (SHA-256 $FACE_SHA256)"
 }
 
+install_validator() {
+  if grep -qs "$VALIDATOR_SHA256" "$VALIDATOR_DIR/.sabiom-verified" && [ -f "$VALIDATOR_DIR/index.js" ]; then
+    log "glTF validator: $VALIDATOR_PKG@$VALIDATOR_VERSION in $VALIDATOR_DIR"
+    return
+  fi
+  log "fetching $VALIDATOR_PKG@$VALIDATOR_VERSION from the npm registry into $CACHE"
+  local tmp tgz sum
+  tmp="$(mktemp -d)"
+  (cd "$tmp" && npm pack --silent "$VALIDATOR_PKG@$VALIDATOR_VERSION" >/dev/null)
+  tgz="$(ls "$tmp"/*.tgz)"
+  sum="$(sha256sum "$tgz" | cut -d' ' -f1)"
+  if [ "$sum" != "$VALIDATOR_SHA256" ]; then
+    echo "setup: SHA-256 of $tgz is $sum, expected $VALIDATOR_SHA256: refusing to use it" >&2
+    rm -rf "$tmp"
+    exit 1
+  fi
+  rm -rf "$VALIDATOR_DIR"
+  mkdir -p "$VALIDATOR_DIR"
+  tar -xzf "$tgz" -C "$VALIDATOR_DIR" --strip-components=1
+  echo "$VALIDATOR_SHA256  $(basename "$tgz")" > "$VALIDATOR_DIR/.sabiom-verified"
+  rm -rf "$tmp"
+  log "glTF validator verified (SHA-256 $VALIDATOR_SHA256)"
+}
+
 build() {
   local dir="$1"
   shift
@@ -78,6 +110,8 @@ build() {
 install_packages
 install_face
 export SABIOM_FACE_MESH_DIR="$FACE_DIR"
+install_validator
+export SABIOM_GLTF_VALIDATOR="$VALIDATOR_DIR"
 
 case "$MODE" in
   install) ;;
@@ -87,7 +121,8 @@ case "$MODE" in
     OUT="${SABIOM_OUT:-$ROOT/sabiom-out}"
     "$BUILD/sabiom" info
     "$BUILD/sabiom" tissue --out "$OUT/tissue"
-    log "results are in $OUT"
+    "$BUILD/sabiom" demo --out "$OUT/demo"
+    log "results are in $OUT: open $OUT/demo/index.html"
     ;;
   test)
     build "$BUILD" -DCMAKE_BUILD_TYPE=Release

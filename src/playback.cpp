@@ -62,7 +62,7 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
   DynamicsOptions opt = po.dynamics;
   double dt = po.dt_s;
   if (dt == 0) {
-    dt = integ == Integrator::BackwardEuler ? 0.005 : frame_dt;
+    dt = integ == Integrator::BackwardEuler ? 1.0 / 60 : frame_dt;
     if (integ == Integrator::SymplecticEuler || integ == Integrator::RK4) {
       const Model probe(tissue, rig.loads(), opt);
       dt = explicit_time_step(probe) * (integ == Integrator::RK4 ? 2.0 : 1.0);

@@ -443,7 +443,7 @@ void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_r
                   "backward-euler, static (quasi-static frames), symplectic-euler or rk4")
       ->capture_default_str();
   cmd->add_option("--dt", a->dt_s,
-                  "Time step [s] (default 0.005 for backward-euler, a stable estimate for the "
+                  "Time step [s] (default 1/60 for backward-euler, a stable estimate for the "
                   "explicit ones); rounded down to divide the frame interval")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--tolerance", a->tolerance_n,

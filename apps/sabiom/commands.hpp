@@ -23,5 +23,9 @@ void add_info(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_tissue(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_muscles(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_demo(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_plot(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_export(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_render(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 
 }  // namespace sabiom::cli

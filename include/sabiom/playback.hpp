@@ -22,7 +22,7 @@ struct PlaybackOptions {
   // down to divide the frame interval (backward Euler and explicit integrators), or the frame
   // interval (static: one equilibrium per frame).
   DynamicsOptions dynamics;
-  double dt_s = 0;  // 0: 5 ms for backward Euler, a stable estimate for the explicit ones [s]
+  double dt_s = 0;  // 0: 1/60 s for backward Euler, a stable estimate for the explicit ones [s]
   // Static frames: the load goes up in increments of at most this fraction of F_max per solve.
   double static_increment = 0.25;  // [-]
 };
