@@ -293,7 +293,7 @@ int run_demo(const DemoArgs& a) {
   fs::create_directories(out, ec);
   if (ec) throw file_error(a.out, "cannot create output folder: " + ec.message());
 
-  Progress progress(static_cast<int>(exprs.size()) * 4 + 3, a.quiet);
+  Progress progress(static_cast<int>(exprs.size()) * 4 + 4, a.quiet);
   progress.note("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
   auto tissue = std::make_shared<const Tissue>(a.face.build());
   const Rig rig = default_rig(*tissue);
