@@ -27,8 +27,7 @@ using Clock = std::chrono::steady_clock;
 struct RenderArgs {
   FaceArgs face;
   std::string rig;
-  std::string expression;
-  std::vector<std::string> activate, weaken, paralyze;
+  ActivationArgs pose;
   std::string view = "frontal";
   bool compare = false, heatmap = false, wireframe = false;
   std::string layers = "skin";
@@ -92,40 +91,14 @@ int run_render(const RenderArgs& a) {
   const Vec3 target = a.target.empty() ? Vec3::Zero() : parse_point_mm(a.target, "--target");
   if (a.out.size() < 4 || a.out.substr(a.out.size() - 4) != ".png")
     throw file_error(a.out, "--out must name a .png file");
-  Expression expr;
-  const bool posed = !a.expression.empty() || !a.activate.empty();
-  if (!a.expression.empty()) {
-    expr = load_expression(find_expression(a.expression));
-  } else {
-    expr.name = a.activate.empty() ? "neutral" : "activate";
-    expr.source = "--activate";
-  }
-  std::vector<std::pair<std::string, double>> acts;
-  for (const std::string& s : a.activate) {
-    acts.push_back(parse_assignment(s, "--activate"));
-    if (!(acts.back().second >= 0 && acts.back().second <= 1)) {
-      std::ostringstream msg;
-      msg << "--activate " << s << ": activation " << acts.back().second << " outside [0, 1]";
-      throw Error(msg.str());
-    }
-  }
-  Impairment imp;
-  for (const std::string& s : a.weaken) {
-    const auto [name, scale] = parse_assignment(s, "--weaken");
-    if (!(scale >= 0 && scale <= 1)) {
-      std::ostringstream msg;
-      msg << "--weaken " << s << ": the force scale " << scale << " lies outside [0, 1]";
-      throw Error(msg.str());
-    }
-    imp.scale[name] = imp.scale.count(name) ? imp.scale[name] * scale : scale;
-  }
-  for (const std::string& s : a.paralyze) imp.paralysed_sides.push_back(parse_side(s));
+  const bool posed = !a.pose.expression.empty() || !a.pose.activate.empty();
+  const Expression expr = a.pose.load(a.pose.activate.empty() ? "neutral" : "activate");
+  const Impairment imp = a.pose.impairment();
 
   progress("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
   auto tissue = std::make_shared<Tissue>(a.face.build());
   const Rig rig = build_rig(*tissue, load_rig_spec(a.rig.empty() ? default_rig_path() : a.rig));
-  Timeline timeline(rig, expr);
-  for (const auto& [name, value] : acts) timeline.set_constant(rig, name, value);
+  const Timeline timeline = a.pose.timeline(rig, expr);
   const std::vector<double> scales = muscle_scales(rig, imp);
   const double t_apex = timeline.last_key_s();
   const std::vector<double> act = timeline.at(t_apex);
@@ -201,17 +174,7 @@ void add_render(CLI::App& app, std::function<void(std::function<int()>)> set_run
   auto a = std::make_shared<RenderArgs>();
   a->face.add_to(*cmd, 1);
   cmd->add_option("--rig", a->rig, "Rig file (JSON); default: data/rig/default.json");
-  cmd->add_option("--expression", a->expression,
-                  "Expression: a built-in name (neutral, joy, sadness, disgust, kiss) or a JSON "
-                  "file; its pose at the last keyframe (static equilibrium)");
-  cmd->add_option("--activate", a->activate,
-                  "MUSCLE=A: hold activation A in [0, 1] (a muscle or a group); replaces that "
-                  "muscle's expression track")
-      ->take_all();
-  cmd->add_option("--paralyze", a->paralyze, "Paralyse a whole side: L or R (subject's)")
-      ->take_all();
-  cmd->add_option("--weaken", a->weaken, "MUSCLE=S: scale that muscle's force by S in [0, 1]")
-      ->take_all();
+  a->pose.add_to(*cmd);
   cmd->add_option("--view", a->view, "frontal, left, right (the subject's sides) or mouth")
       ->capture_default_str();
   cmd->add_flag("--compare", a->compare, "Neutral and the expression side by side");

@@ -164,8 +164,7 @@ void write_json(const std::string& path, const Json& j) {
 struct SimulateArgs {
   FaceArgs face;
   RigArgs rig;
-  std::string expression;
-  std::vector<std::string> activate, weaken, paralyze;
+  ActivationArgs pose;
   double duration_s = 0;  // 0: the expression's
   double fps = 30;
   std::string integrator = "backward-euler";
@@ -180,7 +179,7 @@ struct SimulateArgs {
 
 int run_simulate(const SimulateArgs& a) {
   const auto t_setup = Clock::now();
-  if (a.expression.empty() && a.activate.empty())
+  if (a.pose.expression.empty() && a.pose.activate.empty())
     throw Error("simulate: give --expression NAME|FILE or --activate MUSCLE=A (or both)");
   auto progress = [&](const std::string& line) {
     if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
@@ -189,42 +188,16 @@ int run_simulate(const SimulateArgs& a) {
   if (a.format != "ply" && a.format != "obj")
     throw Error("--format '" + a.format + "': choose ply or obj");
   // Everything that can be checked before the tissue is built.
-  Expression expr;
-  if (!a.expression.empty()) {
-    expr = load_expression(find_expression(a.expression));
-  } else {
-    expr.name = "activate";
-    expr.source = "--activate";
-    expr.duration_s = 1.0;
-  }
-  std::vector<std::pair<std::string, double>> acts, weak;
-  for (const std::string& s : a.activate) {
-    acts.push_back(parse_assignment(s, "--activate"));
-    if (!(acts.back().second >= 0 && acts.back().second <= 1)) {
-      std::ostringstream msg;
-      msg << "--activate " << s << ": activation " << acts.back().second << " outside [0, 1]";
-      throw Error(msg.str());
-    }
-  }
-  Impairment imp;
-  for (const std::string& s : a.weaken) {
-    const auto [name, scale] = parse_assignment(s, "--weaken");
-    if (!(scale >= 0 && scale <= 1)) {
-      std::ostringstream msg;
-      msg << "--weaken " << s << ": the force scale " << scale << " lies outside [0, 1]";
-      throw Error(msg.str());
-    }
-    imp.scale[name] = imp.scale.count(name) ? imp.scale[name] * scale : scale;
-  }
-  for (const std::string& s : a.paralyze) imp.paralysed_sides.push_back(parse_side(s));
+  const Expression expr = a.pose.load("activate");
+  const auto acts = a.pose.activations();
+  const Impairment imp = a.pose.impairment();
   const double duration = a.duration_s > 0 ? a.duration_s : expr.duration_s;
   if (!(a.fps > 0)) throw Error("--fps must be > 0");
 
   progress("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
   auto tissue = std::make_shared<Tissue>(a.face.build());
   const Rig rig = a.rig.build(*tissue);
-  Timeline timeline(rig, expr);
-  for (const auto& [name, value] : acts) timeline.set_constant(rig, name, value);
+  const Timeline timeline = a.pose.timeline(rig, expr);
   const std::vector<double> scales = muscle_scales(rig, imp);
 
   PlaybackOptions po;
@@ -423,17 +396,7 @@ void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_r
   auto a = std::make_shared<SimulateArgs>();
   a->face.add_to(*cmd, 1);
   a->rig.add_to(*cmd);
-  cmd->add_option("--expression", a->expression,
-                  "Expression: a built-in name (neutral, joy, sadness, disgust, kiss) or a JSON "
-                  "file");
-  cmd->add_option("--activate", a->activate,
-                  "MUSCLE=A: hold activation A in [0, 1] from t = 0 (a muscle, or a group such as "
-                  "zygomaticus_major for both sides); replaces that muscle's expression track")
-      ->take_all();
-  cmd->add_option("--paralyze", a->paralyze, "Paralyse a whole side: L or R (subject's)")
-      ->take_all();
-  cmd->add_option("--weaken", a->weaken, "MUSCLE=S: scale that muscle's force by S in [0, 1]")
-      ->take_all();
+  a->pose.add_to(*cmd);
   cmd->add_option("--duration", a->duration_s, "Seconds to simulate (default: the expression's)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--fps", a->fps, "Frames per second written")

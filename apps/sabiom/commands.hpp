@@ -3,8 +3,12 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <sabiom/expression.hpp>
+#include <sabiom/rig.hpp>
 #include <sabiom/tissue.hpp>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace sabiom::cli {
 
@@ -18,12 +22,30 @@ struct FaceArgs {
   [[nodiscard]] Tissue build() const;
 };
 
+// Options shared by the commands that pose the face: --expression, --activate, --paralyze,
+// --weaken (apps/sabiom/args.cpp).
+struct ActivationArgs {
+  std::string expression;  // built-in name or file; empty: --activate alone (or neutral)
+  std::vector<std::string> activate, paralyze, weaken;
+  void add_to(CLI::App& app);
+  // The expression, or an empty one named `empty_name` when only --activate (or nothing) is
+  // given. Throws sabiom::Error for a missing or malformed file.
+  [[nodiscard]] Expression load(const std::string& empty_name) const;
+  // --activate NAME=A pairs, each A checked to lie in [0, 1] (sabiom::Error naming it).
+  [[nodiscard]] std::vector<std::pair<std::string, double>> activations() const;
+  // --paralyze and --weaken (scales checked to lie in [0, 1]).
+  [[nodiscard]] Impairment impairment() const;
+  // The expression bound to the rig, with the --activate tracks set.
+  [[nodiscard]] Timeline timeline(const Rig& rig, const Expression& expression) const;
+};
+
 // Each returns the command's exit code when it runs.
 void add_info(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_tissue(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_muscles(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_demo(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_animate(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_plot(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_export(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_render(CLI::App& app, std::function<void(std::function<int()>)> set_run);

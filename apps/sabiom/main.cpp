@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   sabiom::cli::add_muscles(app, set_run);
   sabiom::cli::add_simulate(app, set_run);
   sabiom::cli::add_demo(app, set_run);
+  sabiom::cli::add_animate(app, set_run);
   sabiom::cli::add_plot(app, set_run);
   sabiom::cli::add_export(app, set_run);
   sabiom::cli::add_render(app, set_run);
