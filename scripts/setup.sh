@@ -50,54 +50,42 @@ install_packages() {
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 }
 
-install_face() {
-  if [ -f "$FACE_DIR/.sabiom-verified" ] && [ -f "$FACE_DIR/face_mesh_solution_packed_assets.data" ]; then
-    log "default face: $FACE_PKG@$FACE_VERSION in $FACE_DIR"
+# install_npm_package WHAT PKG VERSION SHA256 DIR MARKER: fetches PKG@VERSION with `npm pack`,
+# checks the tarball's SHA-256 and unpacks it into DIR (kept when DIR/MARKER exists and DIR is
+# marked verified with that SHA-256).
+install_npm_package() {
+  local what="$1" pkg="$2" version="$3" sha="$4" dir="$5" marker="$6"
+  if grep -qs "$sha" "$dir/.sabiom-verified" && [ -f "$dir/$marker" ]; then
+    log "$what: $pkg@$version in $dir"
     return
   fi
-  log "fetching $FACE_PKG@$FACE_VERSION from the npm registry into $CACHE"
-  local tmp
+  log "fetching $pkg@$version from the npm registry into $CACHE"
+  local tmp tgz sum
   tmp="$(mktemp -d)"
-  (cd "$tmp" && npm pack --silent "$FACE_PKG@$FACE_VERSION" >/dev/null)
-  local tgz
+  (cd "$tmp" && npm pack --silent "$pkg@$version" >/dev/null)
   tgz="$(ls "$tmp"/*.tgz)"
-  local sum
   sum="$(sha256sum "$tgz" | cut -d' ' -f1)"
-  if [ "$sum" != "$FACE_SHA256" ]; then
-    echo "setup: SHA-256 of $tgz is $sum, expected $FACE_SHA256: refusing to use it" >&2
+  if [ "$sum" != "$sha" ]; then
+    echo "setup: SHA-256 of $tgz is $sum, expected $sha: refusing to use it" >&2
     rm -rf "$tmp"
     exit 1
   fi
-  rm -rf "$FACE_DIR"
-  mkdir -p "$FACE_DIR"
-  tar -xzf "$tgz" -C "$FACE_DIR" --strip-components=1
-  echo "$FACE_SHA256  $(basename "$tgz")" > "$FACE_DIR/.sabiom-verified"
+  rm -rf "$dir"
+  mkdir -p "$dir"
+  tar -xzf "$tgz" -C "$dir" --strip-components=1
+  echo "$sha  $(basename "$tgz")" > "$dir/.sabiom-verified"
   rm -rf "$tmp"
-  log "default face verified (SHA-256 $FACE_SHA256)"
+  log "$what verified (SHA-256 $sha)"
+}
+
+install_face() {
+  install_npm_package "default face" "$FACE_PKG" "$FACE_VERSION" "$FACE_SHA256" "$FACE_DIR" \
+    face_mesh_solution_packed_assets.data
 }
 
 install_validator() {
-  if grep -qs "$VALIDATOR_SHA256" "$VALIDATOR_DIR/.sabiom-verified" && [ -f "$VALIDATOR_DIR/index.js" ]; then
-    log "glTF validator: $VALIDATOR_PKG@$VALIDATOR_VERSION in $VALIDATOR_DIR"
-    return
-  fi
-  log "fetching $VALIDATOR_PKG@$VALIDATOR_VERSION from the npm registry into $CACHE"
-  local tmp tgz sum
-  tmp="$(mktemp -d)"
-  (cd "$tmp" && npm pack --silent "$VALIDATOR_PKG@$VALIDATOR_VERSION" >/dev/null)
-  tgz="$(ls "$tmp"/*.tgz)"
-  sum="$(sha256sum "$tgz" | cut -d' ' -f1)"
-  if [ "$sum" != "$VALIDATOR_SHA256" ]; then
-    echo "setup: SHA-256 of $tgz is $sum, expected $VALIDATOR_SHA256: refusing to use it" >&2
-    rm -rf "$tmp"
-    exit 1
-  fi
-  rm -rf "$VALIDATOR_DIR"
-  mkdir -p "$VALIDATOR_DIR"
-  tar -xzf "$tgz" -C "$VALIDATOR_DIR" --strip-components=1
-  echo "$VALIDATOR_SHA256  $(basename "$tgz")" > "$VALIDATOR_DIR/.sabiom-verified"
-  rm -rf "$tmp"
-  log "glTF validator verified (SHA-256 $VALIDATOR_SHA256)"
+  install_npm_package "glTF validator" "$VALIDATOR_PKG" "$VALIDATOR_VERSION" "$VALIDATOR_SHA256" \
+    "$VALIDATOR_DIR" index.js
 }
 
 build() {

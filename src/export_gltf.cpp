@@ -16,17 +16,8 @@
 #include <string>
 #include <vector>
 
-// tinygltf's implementation lives in mesh_io.cpp (with these same switches): only declarations
-// here.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wall"
-#pragma GCC diagnostic ignored "-Wextra"
-#pragma GCC diagnostic ignored "-Wpedantic"
-#define TINYGLTF_NO_STB_IMAGE
-#define TINYGLTF_NO_STB_IMAGE_WRITE
-#define TINYGLTF_NO_EXTERNAL_IMAGE
-#include <tiny_gltf.h>
-#pragma GCC diagnostic pop
+// tinygltf declarations (the implementation is in mesh_io.cpp).
+#include "tinygltf.hpp"
 
 namespace sabiom {
 namespace {

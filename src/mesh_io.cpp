@@ -29,18 +29,9 @@
 #include <utility>
 #include <vector>
 
-// tinygltf: header-only, its implementation lives in this translation unit only. Images are never
-// decoded (the loader below ignores them), so no image library is needed.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wall"
-#pragma GCC diagnostic ignored "-Wextra"
-#pragma GCC diagnostic ignored "-Wpedantic"
+// tinygltf: its implementation lives in this translation unit only.
 #define TINYGLTF_IMPLEMENTATION
-#define TINYGLTF_NO_STB_IMAGE
-#define TINYGLTF_NO_STB_IMAGE_WRITE
-#define TINYGLTF_NO_EXTERNAL_IMAGE
-#include <tiny_gltf.h>
-#pragma GCC diagnostic pop
+#include "tinygltf.hpp"
 
 namespace sabiom {
 namespace {

@@ -36,7 +36,9 @@ struct ReducedMatrix {
   explicit ReducedMatrix(const Model& m, const BlockJacobian& pattern) {
     const int nf = static_cast<int>(m.free_nodes.size());
     const int N = pattern.num_nodes();
+    // Every kept entry (lower triangle of the free dofs) with the block slot it comes from.
     Triplets t;
+    std::vector<int> source;  // 9 x block slot + 3 r + c, per triplet
     for (int i = 0; i < N; ++i) {
       const int fi = m.free_index[i];
       if (fi < 0) continue;
@@ -45,7 +47,10 @@ struct ReducedMatrix {
         if (fj < 0) continue;
         for (int r = 0; r < 3; ++r)
           for (int c = 0; c < 3; ++c)
-            if (3 * fi + r >= 3 * fj + c) t.emplace_back(3 * fi + r, 3 * fj + c, 1.0);
+            if (3 * fi + r >= 3 * fj + c) {
+              t.emplace_back(3 * fi + r, 3 * fj + c, 1.0);
+              source.push_back(9 * k + 3 * r + c);
+            }
       }
     }
     A.resize(3 * nf, 3 * nf);
@@ -58,17 +63,7 @@ struct ReducedMatrix {
       return it != inner + e && *it == row ? static_cast<int>(it - inner) : -1;
     };
     entry.assign(9 * pattern.col.size(), -1);
-    for (int i = 0; i < N; ++i) {
-      const int fi = m.free_index[i];
-      if (fi < 0) continue;
-      for (int k = pattern.row_start[i]; k < pattern.row_start[i + 1]; ++k) {
-        const int fj = m.free_index[pattern.col[k]];
-        if (fj < 0) continue;
-        for (int r = 0; r < 3; ++r)
-          for (int c = 0; c < 3; ++c)
-            if (3 * fi + r >= 3 * fj + c) entry[9 * k + 3 * r + c] = index(3 * fi + r, 3 * fj + c);
-      }
-    }
+    for (std::size_t q = 0; q < t.size(); ++q) entry[source[q]] = index(t[q].row(), t[q].col());
     diag.resize(3 * nf);
     for (int q = 0; q < 3 * nf; ++q) diag[q] = index(q, q);
   }
@@ -199,6 +194,19 @@ void check_state(const Model& m, const State& prev, const State& s, double& acc)
   }
 }
 
+// Throws sabiom::Error for controls that do not fit the model or are not finite.
+void check_controls(const Model& m, const Controls& controls) {
+  if (controls.input_n.size() != m.muscles().size()) {
+    throw Error("controls hold " + std::to_string(controls.input_n.size()) +
+                " muscle inputs, the model has " + std::to_string(m.muscles().size()) + " muscles");
+  }
+  for (std::size_t k = 0; k < controls.input_n.size(); ++k) {
+    if (!std::isfinite(controls.input_n[k])) {
+      throw Error("muscle " + m.muscles()[k].name + ": input force is not finite");
+    }
+  }
+}
+
 std::vector<double> advance_muscles(const Model& m, State& s, const Controls& c, double h) {
   std::vector<double> F(m.muscles().size());
   for (std::size_t k = 0; k < F.size(); ++k) {
@@ -213,15 +221,7 @@ std::vector<double> advance_muscles(const Model& m, State& s, const Controls& c,
 StepStats Simulator::step(State& state, const Controls& controls) {
   const Model& m = *model_;
   const DynamicsOptions& o = m.options();
-  if (controls.input_n.size() != m.muscles().size()) {
-    throw Error("controls hold " + std::to_string(controls.input_n.size()) +
-                " muscle inputs, the model has " + std::to_string(m.muscles().size()) + " muscles");
-  }
-  for (std::size_t k = 0; k < controls.input_n.size(); ++k) {
-    if (!std::isfinite(controls.input_n[k])) {
-      throw Error("muscle " + m.muscles()[k].name + ": input force is not finite");
-    }
-  }
+  check_controls(m, controls);
   if (o.integrator == Integrator::Static) return solve_static(state, controls);
   Ctx c{m, profile_};
   const Tissue& t = m.tissue();
@@ -296,15 +296,7 @@ StepStats Simulator::step(State& state, const Controls& controls) {
 StepStats Simulator::solve_static(State& state, const Controls& controls) {
   const Model& m = *model_;
   const DynamicsOptions& o = m.options();
-  if (controls.input_n.size() != m.muscles().size()) {
-    throw Error("controls hold " + std::to_string(controls.input_n.size()) +
-                " muscle inputs, the model has " + std::to_string(m.muscles().size()) + " muscles");
-  }
-  for (std::size_t k = 0; k < controls.input_n.size(); ++k) {
-    if (!std::isfinite(controls.input_n[k])) {
-      throw Error("muscle " + m.muscles()[k].name + ": input force is not finite");
-    }
-  }
+  check_controls(m, controls);
   State next = state;
   next.step = state.step + 1;
   next.time_s = state.time_s + o.time_step_s;

@@ -26,17 +26,8 @@
 
 #include "test_util.hpp"
 
-// tinygltf declarations only: its implementation is compiled into the sabiom library
-// (src/mesh_io.cpp, with these switches).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wall"
-#pragma GCC diagnostic ignored "-Wextra"
-#pragma GCC diagnostic ignored "-Wpedantic"
-#define TINYGLTF_NO_STB_IMAGE
-#define TINYGLTF_NO_STB_IMAGE_WRITE
-#define TINYGLTF_NO_EXTERNAL_IMAGE
-#include <tiny_gltf.h>
-#pragma GCC diagnostic pop
+// tinygltf declarations (the implementation is compiled into the sabiom library).
+#include "../src/tinygltf.hpp"
 
 namespace sabiom {
 namespace {
