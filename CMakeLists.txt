@@ -73,6 +73,11 @@ add_executable(sabiom_cli ${SABIOM_APP_SOURCES})
 set_target_properties(sabiom_cli PROPERTIES OUTPUT_NAME sabiom)
 target_compile_options(sabiom_cli PRIVATE ${SABIOM_WARNINGS})
 target_link_libraries(sabiom_cli PRIVATE sabiom nlohmann_json::nlohmann_json CLI11::CLI11)
+# The interactive viewer (`sabiom view`): GLFW 3.3 and Dear ImGui (Debian's static libimgui.a,
+# which holds the GLFW and OpenGL 3 backends), drawn with OpenGL through libepoxy.
+pkg_check_modules(VIEWER REQUIRED IMPORTED_TARGET glfw3 imgui)
+target_link_libraries(sabiom_cli PRIVATE PkgConfig::VIEWER ${EPOXY_LIBRARY} ${CMAKE_DL_LIBS})
+target_include_directories(sabiom_cli PRIVATE ${EPOXY_INCLUDE_DIR})
 
 install(TARGETS sabiom EXPORT sabiomTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -30,7 +30,8 @@ PACKAGES=(build-essential cmake ninja-build pkg-config git ca-certificates
   libgtest-dev libgmock-dev libbenchmark-dev clang-format
   libpng-dev libepoxy-dev libegl-dev libegl1 libgl1-mesa-dri
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
-  chromium fonts-dejavu-core)
+  chromium fonts-dejavu-core
+  libglfw3-dev libimgui-dev libgl1 libglx-mesa0 xvfb xauth)
 
 install_packages() {
   local missing=()

@@ -49,5 +49,6 @@ void add_animate(CLI::App& app, std::function<void(std::function<int()>)> set_ru
 void add_plot(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_export(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_render(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_view(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 
 }  // namespace sabiom::cli

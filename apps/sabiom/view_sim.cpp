@@ -1,0 +1,316 @@
+// The viewer's simulation thread (view_sim.hpp).
+#include "view_sim.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sabiom/playback.hpp>
+
+namespace sabiom::cli {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
+}  // namespace
+
+SimThread::SimThread(std::shared_ptr<const Tissue> tissue, const Rig& rig, DynamicsOptions base)
+    : tissue_(std::move(tissue)), rig_(rig), base_(base) {
+  const std::size_t m = rig_.muscles.size();
+  manual_.assign(m, 0.0);
+  scales_.assign(m, 1.0);
+  follows_ramp_.assign(m, 0);
+  DynamicsOptions probe_options = base_;
+  probe_options.time_step_s = 1.0 / 60.0;
+  const Model probe(tissue_, rig_.loads(), probe_options);
+  rest_ = rest_state(probe).x;
+  explicit_dt_ = explicit_time_step(probe);
+  integrator_ = base_.integrator;
+  dt_s_ = base_.time_step_s > 0 ? base_.time_step_s : default_dt(integrator_);
+  snap_.x = rest_;
+  snap_.activation.assign(m, 0.0);
+  snap_.effective.assign(m, 0.0);
+  snap_.integrator = integrator_;
+  snap_.dt_s = dt_s_;
+  snap_.running = running_;
+  snap_.version = 1;
+  rebuild_ = true;
+  thread_ = std::thread([this] { loop(); });
+}
+
+SimThread::~SimThread() {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+double SimThread::default_dt(Integrator integrator) const {
+  return integrator == Integrator::SymplecticEuler || integrator == Integrator::RK4 ? explicit_dt_
+                                                                                    : 1.0 / 60.0;
+}
+
+std::vector<double> SimThread::activations_at(double t) const {
+  std::vector<double> a = manual_;
+  if (!ramp_) return a;
+  const double u = std::clamp((t - ramp_t0_) / ramp_rise_, 0.0, 1.0);
+  const double fade = 1.0 - u * u * (3 - 2 * u);
+  const std::vector<double> target = ramp_->at(std::max(0.0, t - ramp_t0_));
+  for (std::size_t k = 0; k < a.size(); ++k)
+    if (follows_ramp_[k]) a[k] = std::clamp(ramp_from_[k] * fade + target[k], 0.0, 1.0);
+  return a;
+}
+
+void SimThread::set_activation(int muscle, double a) {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (muscle < 0 || muscle >= static_cast<int>(manual_.size())) return;
+    manual_[muscle] = std::clamp(a, 0.0, 1.0);
+    follows_ramp_[muscle] = 0;
+  }
+  wake_.notify_all();
+}
+
+void SimThread::start_ramp(const Timeline& timeline) {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    ramp_from_ = activations_at(sim_time_);
+    ramp_ = timeline;
+    ramp_t0_ = sim_time_;
+    const double rise = timeline.last_key_s();
+    ramp_rise_ = rise > 0.05 ? rise : 0.5;
+    std::fill(follows_ramp_.begin(), follows_ramp_.end(), 1);
+  }
+  wake_.notify_all();
+}
+
+void SimThread::set_scales(const std::vector<double>& scales) {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  if (scales.size() == scales_.size()) scales_ = scales;
+}
+
+void SimThread::set_running(bool running) {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    running_ = running;
+    if (running) snap_.error.clear();
+    snap_.running = running;
+    ++snap_.version;
+  }
+  wake_.notify_all();
+}
+
+void SimThread::request_steps(int n) {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    running_ = false;
+    snap_.running = false;
+    snap_.error.clear();
+    pending_steps_ += std::max(n, 0);
+  }
+  wake_.notify_all();
+}
+
+void SimThread::reset() {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    reset_ = true;
+  }
+  wake_.notify_all();
+}
+
+void SimThread::set_integrator(Integrator integrator, double dt_s) {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    integrator_ = integrator;
+    dt_s_ = dt_s > 0 ? dt_s : default_dt(integrator);
+    rebuild_ = true;
+  }
+  wake_.notify_all();
+}
+
+void SimThread::set_speed(double speed) {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    speed_ = std::max(speed, 0.0);
+  }
+  wake_.notify_all();
+}
+
+SimSnapshot SimThread::snapshot() const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  SimSnapshot s = snap_;
+  s.activation = activations_at(sim_time_);
+  return s;
+}
+
+bool SimThread::update(SimSnapshot& out) const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  // The activations are always the current targets (what the sliders show), even between
+  // snapshots, so that a slider never jumps back to an older value.
+  out.activation = activations_at(sim_time_);
+  if (out.version == snap_.version) return false;
+  std::vector<double> act = std::move(out.activation);
+  out = snap_;
+  out.activation = std::move(act);
+  return true;
+}
+
+void SimThread::loop() {
+  std::shared_ptr<const Model> model;
+  std::unique_ptr<Simulator> sim;
+  State state;
+  Clock::time_point anchor_wall = Clock::now(), last_publish = Clock::now();
+  double anchor_sim = 0;
+  Clock::time_point rate_wall = Clock::now();
+  double rate_sim = 0;
+  bool was_running = false;
+  double last_speed = speed_;
+  StepStats stats;
+
+  std::unique_lock<std::mutex> lock(mutex_);
+  auto publish = [&] {
+    snap_.x = state.x;
+    snap_.time_s = state.time_s;
+    snap_.steps = state.step;
+    snap_.running = running_;
+    snap_.converged = stats.converged;
+    const double t = ramp_ ? state.time_s - ramp_t0_ : 0;
+    snap_.ramping = ramp_.has_value() && t < ramp_rise_;
+    ++snap_.version;
+    last_publish = Clock::now();
+  };
+  auto reanchor = [&] {
+    anchor_wall = Clock::now();
+    anchor_sim = state.time_s;
+  };
+  while (true) {
+    bool step = false;
+    while (!step) {
+      if (stop_) return;
+      if (rebuild_ || reset_) break;
+      if (pending_steps_ > 0) {
+        step = true;
+        break;
+      }
+      if (running_ && snap_.error.empty() && !snap_.rebuilding) {
+        if (!was_running || last_speed != speed_) {
+          reanchor();
+          was_running = true;
+          last_speed = speed_;
+        }
+        if (speed_ <= 0) {
+          step = true;
+          break;
+        }
+        const double ahead =
+            (state.time_s - anchor_sim) / speed_ - seconds(Clock::now() - anchor_wall);
+        if (ahead <= 0) {
+          step = true;
+          break;
+        }
+        wake_.wait_for(lock, std::chrono::duration<double>(std::min(ahead, 0.1)));
+        continue;
+      }
+      was_running = false;
+      wake_.wait(lock);
+    }
+    if (rebuild_) {
+      rebuild_ = false;
+      DynamicsOptions o = base_;
+      o.integrator = integrator_;
+      o.time_step_s = dt_s_;
+      snap_.rebuilding = true;
+      ++snap_.version;
+      lock.unlock();
+      std::string failure;
+      try {
+        model = std::make_shared<const Model>(tissue_, rig_.loads(), o);
+        sim = std::make_unique<Simulator>(model);
+        if (state.x.size() == 0) state = rest_state(*model);
+      } catch (const std::exception& e) {
+        failure = e.what();
+      }
+      lock.lock();
+      snap_.rebuilding = false;
+      snap_.integrator = o.integrator;
+      snap_.dt_s = o.time_step_s;
+      if (!failure.empty()) {
+        snap_.error = "cannot set up the simulation: " + failure;
+        running_ = false;
+      }
+      reanchor();
+      publish();
+      continue;
+    }
+    if (reset_) {
+      reset_ = false;
+      if (model) state = rest_state(*model);
+      sim_time_ = 0;
+      if (ramp_) {
+        ramp_t0_ = 0;
+        std::fill(ramp_from_.begin(), ramp_from_.end(), 0.0);
+      }
+      snap_.error.clear();
+      snap_.speed_achieved = 0;
+      rate_wall = Clock::now();
+      rate_sim = 0;
+      reanchor();
+      publish();
+      continue;
+    }
+    if (!sim) continue;
+    if (pending_steps_ > 0) --pending_steps_;
+    const double h = model->options().time_step_s;
+    const std::vector<double> act = activations_at(state.time_s + h);
+    std::vector<double> eff(act.size());
+    for (std::size_t k = 0; k < act.size(); ++k) eff[k] = act[k] * scales_[k];
+    Controls controls;
+    std::string failure;
+    try {
+      controls = make_controls(rig_, act, scales_);
+    } catch (const std::exception& e) {
+      failure = e.what();
+    }
+    lock.unlock();
+    const auto t0 = Clock::now();
+    if (failure.empty()) {
+      try {
+        stats = sim->step(state, controls);
+      } catch (const std::exception& e) {
+        failure = e.what();
+      }
+    }
+    const auto t1 = Clock::now();
+    lock.lock();
+    if (!failure.empty()) {
+      snap_.error = failure;
+      running_ = false;
+      publish();
+      continue;
+    }
+    const double ms = 1e3 * seconds(t1 - t0);
+    snap_.last_step_ms = ms;
+    snap_.step_ms = snap_.step_ms > 0 ? 0.9 * snap_.step_ms + 0.1 * ms : ms;
+    snap_.effective = eff;
+    sim_time_ = state.time_s;
+    if (ramp_ && state.time_s - ramp_t0_ >= ramp_rise_ && state.time_s - ramp_t0_ >= 0) {
+      // The ramp is done: its values become the sliders' own.
+      manual_ = activations_at(state.time_s);
+      ramp_.reset();
+    }
+    const double since = seconds(t1 - rate_wall);
+    if (since >= 1.0) {
+      snap_.speed_achieved = (state.time_s - rate_sim) / since;
+      rate_wall = t1;
+      rate_sim = state.time_s;
+    }
+    // Slower than the set speed: start pacing again from here (no catching up later).
+    if (speed_ > 0 && seconds(t1 - anchor_wall) - (state.time_s - anchor_sim) / speed_ > 0.05)
+      reanchor();
+    if (seconds(t1 - last_publish) > 0.008 || pending_steps_ == 0 || !running_) publish();
+  }
+}
+
+}  // namespace sabiom::cli
