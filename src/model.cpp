@@ -56,6 +56,8 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   check(o.lip_contact_factor > 0, "lip_contact_factor", o.lip_contact_factor, "must be > 0");
   check(o.threads >= 0, "threads", o.threads, "must be >= 0 (0: all cores)");
   check(o.newton_tolerance_n > 0, "newton_tolerance_n", o.newton_tolerance_n, "must be > 0");
+  check(o.newton_step_tolerance_m >= 0, "newton_step_tolerance_m", o.newton_step_tolerance_m,
+        "must be >= 0");
   check(o.newton_max_iterations > 0, "newton_max_iterations", o.newton_max_iterations,
         "must be > 0");
   const Tissue& t = *tissue_;

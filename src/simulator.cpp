@@ -93,6 +93,10 @@ struct Simulator::Impl {
   Eigen::CholmodSimplicialLLT<SpMat, Eigen::Lower> llt, llt_static;
   std::unique_ptr<BlockJacobian> jx, jv;
   std::unique_ptr<ReducedMatrix> system;
+  // Constant matrix: the lip contact enters as a low-rank update (Woodbury) over the pairs in
+  // contact, so the factor holds no contact stiffness: lip_z[k] = A0^-1 u_k, with u_k the free-dof
+  // vector of pair k (+n on the upper node, -n on the lower).
+  std::vector<Eigen::VectorXd> lip_z;
   bool factored = false;
   bool analysed = false, analysed_static = false;
   double factored_h = 0;
@@ -389,8 +393,10 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       add_spring_forces(m, x, out);
       add_volume_forces(m, x, out);
       add_restoration_forces(m, x, out);
-      if (!constant) add_muscle_forces(m, x, F, out);  // not in the constant matrix
-      add_lip_contact_forces(m, x, out);
+      if (!constant) {  // not in the constant matrix (contact: a low-rank update, below)
+        add_muscle_forces(m, x, F, out);
+        add_lip_contact_forces(m, x, out);
+      }
       if (beta > 0) {
         BlockJacobian& kv = *impl_->jv;
         kv.set_zero();
@@ -430,10 +436,49 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       impl_->factored = true;
       impl_->factored_h = h;
     }
+    if (constant) impl_->lip_z.assign(m.lip_pairs.size(), Eigen::VectorXd());
     ++stats.factorizations;
     ++profile_.factorizations;
   };
 
+  // (A0 + sum_active k_c u u^T)^-1 b from y = A0^-1 b (Woodbury over the lip pairs in contact).
+  auto add_contact_correction = [&](const Eigen::VectorXd& x_at, Eigen::VectorXd& yv) {
+    // u_k . v for a free-dof vector v.
+    auto udot = [&](int k, const Eigen::VectorXd& v) {
+      const auto [a, b] = m.lip_pairs[k];
+      double s = 0;
+      if (m.free_index[a] >= 0) s += m.lip_normal[k].dot(v.segment<3>(3 * m.free_index[a]));
+      if (m.free_index[b] >= 0) s -= m.lip_normal[k].dot(v.segment<3>(3 * m.free_index[b]));
+      return s;
+    };
+    std::vector<int> active;
+    for (std::size_t k = 0; k < impl_->lip_z.size(); ++k) {
+      const auto [a, b] = m.lip_pairs[k];
+      const double gap = (x_at.segment<3>(3 * a) - x_at.segment<3>(3 * b)).dot(m.lip_normal[k]);
+      if (gap < 0 && m.lip_stiffness[k] > 0) active.push_back(static_cast<int>(k));
+    }
+    if (active.empty()) return;
+    for (int k : active) {
+      Eigen::VectorXd& z = impl_->lip_z[k];
+      if (z.size() > 0) continue;  // made on the pair's first contact after a factorisation
+      Eigen::VectorXd u = Eigen::VectorXd::Zero(3 * nf);
+      const auto [a, b] = m.lip_pairs[k];
+      if (m.free_index[a] >= 0) u.segment<3>(3 * m.free_index[a]) = m.lip_normal[k];
+      if (m.free_index[b] >= 0) u.segment<3>(3 * m.free_index[b]) = -m.lip_normal[k];
+      z = impl_->llt.solve(u);
+    }
+    const int na = static_cast<int>(active.size());
+    Eigen::MatrixXd S(na, na);
+    Eigen::VectorXd w(na);
+    for (int p = 0; p < na; ++p) {
+      const int kp = active[p];
+      w[p] = udot(kp, yv);
+      for (int q = 0; q < na; ++q) S(p, q) = udot(kp, impl_->lip_z[active[q]]);
+      S(p, p) += 1.0 / m.lip_stiffness[kp];
+    }
+    const Eigen::VectorXd c = S.ldlt().solve(w);
+    for (int p = 0; p < na; ++p) yv -= c[p] * impl_->lip_z[active[p]];
+  };
   Eigen::VectorXd x = inertia ? y : state.x;  // warm start
   {
     Timer tm(profile_.constraints_s);
@@ -449,6 +494,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   const int max_it = constant ? o.constant_max_iterations : o.newton_max_iterations;
   const int aa_m = constant ? o.anderson_history : 0;
   std::vector<Eigen::VectorXd> hist_x, hist_g;  // Anderson: free-dof iterates and their steps
+  bool step_converged = false;
   for (int it = 0; it < max_it && (norm >= o.newton_tolerance_n || (inertia && it == 0)); ++it) {
     stats.iterations = it + 1;
     for (int q = 0; q < nf; ++q) rf.segment<3>(3 * q) = r.segment<3>(3 * m.free_nodes[q]);
@@ -456,6 +502,14 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     {
       Timer tm(profile_.solve_s);
       dx = (inertia ? impl_->llt : impl_->llt_static).solve(-rf);
+      if (constant) add_contact_correction(x, dx);
+    }
+    stats.step_m = 0;
+    for (int q = 0; q < nf; ++q) stats.step_m = std::max(stats.step_m, dx.segment<3>(3 * q).norm());
+    // (Not while the static solve's Levenberg-Marquardt term shortens the steps.)
+    if (it > 0 && stats.step_m < o.newton_step_tolerance_m && reg == 0) {
+      step_converged = true;
+      break;
     }
     const double slope = rf.dot(dx);  // < 0: a descent direction
     double step = 1.0, phi_t = phi, norm_t = norm;
@@ -545,7 +599,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     }
   }
   stats.residual_n = norm;
-  stats.converged = norm < o.newton_tolerance_n;
+  stats.converged = norm < o.newton_tolerance_n || step_converged;
   {
     Timer tm(profile_.constraints_s);
     project_constraints(m, x, nullptr, true);  // exact non-crossing of the lips

@@ -84,8 +84,13 @@ struct DynamicsOptions {
   // Newton (backward Euler, static): stop when the largest residual force is below this [N]
   SystemMatrix system_matrix = SystemMatrix::Constant;
   double newton_tolerance_n = 1e-5;
+  // ... or when the largest node displacement of a Newton (chord) step is below this [m]: the
+  // iterate is then within about this distance of the solution (0: residual test only).
+  double newton_step_tolerance_m = 1e-7;
   int newton_max_iterations = 100;
-  int constant_max_iterations = 30;  // per step, with SystemMatrix::Constant
+  // Per step, with SystemMatrix::Constant: the held pose converges over the steps; during fast
+  // motion 8 keeps landmarks within ~0.2 mm of the fully converged steps (docs/BENCHMARKS.md).
+  int constant_max_iterations = 8;
   // Anderson acceleration of the iterations with SystemMatrix::Constant: the number of past
   // iterates combined (0: off).
   int anderson_history = 5;
