@@ -168,9 +168,10 @@ struct SimulateArgs {
   double duration_s = 0;  // 0: the expression's
   double fps = 30;
   std::string integrator = "backward-euler";
-  double dt_s = 0;         // 0: the integrator's default
-  double tolerance_n = 0;  // 0: the engine's default
-  int max_iterations = 0;  // 0: the engine's default
+  double dt_s = 0;               // 0: the integrator's default
+  double tolerance_n = 0;        // 0: the engine's default
+  double step_tolerance_m = -1;  // < 0: the engine's default
+  int max_iterations = 0;        // 0: the engine's default
   bool profile = false;
   std::string format = "ply";
   std::string out;
@@ -206,7 +207,11 @@ int run_simulate(const SimulateArgs& a) {
   po.dt_s = a.dt_s;
   po.dynamics.integrator = integ;
   if (a.tolerance_n > 0) po.dynamics.newton_tolerance_n = a.tolerance_n;
-  if (a.max_iterations > 0) po.dynamics.newton_max_iterations = a.max_iterations;
+  if (a.step_tolerance_m >= 0) po.dynamics.newton_step_tolerance_m = a.step_tolerance_m;
+  if (a.max_iterations > 0) {
+    po.dynamics.newton_max_iterations = a.max_iterations;
+    po.dynamics.constant_max_iterations = a.max_iterations;
+  }
   if (po.dt_s < 0 || !std::isfinite(po.dt_s)) throw Error("--dt must be > 0");
   const int frames = static_cast<int>(std::lround(duration * a.fps)) + 1;
   {
@@ -412,6 +417,10 @@ void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_r
   cmd->add_option("--tolerance", a->tolerance_n,
                   "Newton tolerance: the largest residual force [N] (backward-euler, static)")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--step-tolerance", a->step_tolerance_m,
+                  "Newton tolerance on the step: stop when no node moves more than this in an "
+                  "iteration [m] (default 1e-7; 0: the residual test alone)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--max-iterations", a->max_iterations,
                   "Newton iterations per solve at most (backward-euler, static)")
       ->check(CLI::PositiveNumber);
