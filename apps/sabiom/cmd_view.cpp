@@ -276,6 +276,8 @@ class Viewer {
   // Timing.
   double fps_ = 0, draw_ms_ = 0;
   std::string face_key_;
+  std::uint64_t face_version_ = 0;
+  Clock::time_point face_time_{};
   std::int64_t face_renders_ = 0;
   double scene_ms_ = 0, face_ms_ = 0, panel_ms_ = 0;  // totals [ms]
   std::int64_t frames_ = 0;
@@ -832,16 +834,23 @@ void Viewer::draw_face() {
   const Camera cam = camera();
   // The face is drawn again only when something it shows changed; otherwise the last picture
   // is copied (the panel is drawn every frame).
+  // What the simulation changes is drawn at most 30 times a second (the rest of the frames go to
+  // the panel); what the user changes (camera, layers, size) at once.
+  const auto now = Clock::now();
+  if (snap_.version != face_version_ &&
+      (seconds(now - face_time_) >= 1.0 / 30 || recorder_ || !pending_screenshots_.empty())) {
+    face_version_ = snap_.version;
+  }
   std::ostringstream key;
   key.precision(17);
-  key << snap_.version << ' ' << view_w_ << ' ' << view_h_ << ' ' << cam.eye.transpose() << ' '
+  key << face_version_ << ' ' << view_w_ << ' ' << view_h_ << ' ' << cam.eye.transpose() << ' '
       << cam.target.transpose() << ' ' << layers_.skin << layers_.fascia << layers_.bone
       << layers_.springs << layers_.muscles << layers_.heatmap << layers_.wireframe << ' '
       << heat_max_mm_;
-  for (double e : snap_.effective) key << ' ' << e;
   const bool redraw = key.str() != face_key_;
   if (redraw) {
     face_key_ = key.str();
+    face_time_ = now;
     render_face(cam);
     ++face_renders_;
   }
