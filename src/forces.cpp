@@ -168,13 +168,9 @@ void add_volume_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
     double V = 0;
     std::array<Vec3, 6> g;
     g.fill(Vec3::Zero());
-    auto local = [&](int id) {
-      for (int k = 0; k < 6; ++k)
-        if (pr.nodes[k] == id) return k;
-      return -1;
-    };
-    for (const auto& tet : pr.tets) {
-      const int a = local(tet[0]), b = local(tet[1]), cc = local(tet[2]), d = local(tet[3]);
+    const auto& tl = m.prism_tet_local[e];
+    for (const auto& tet : tl) {
+      const int a = tet[0], b = tet[1], cc = tet[2], d = tet[3];
       const Vec3 e1 = p[b] - p[a], e2 = p[cc] - p[a], e3 = p[d] - p[a];
       V += e1.cross(e2).dot(e3) / 6.0;
       const Vec3 gb = e2.cross(e3) / 6.0, gc = e3.cross(e1) / 6.0, gd = e1.cross(e2) / 6.0;
@@ -202,8 +198,8 @@ void add_volume_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
       std::array<std::array<Mat3, 6>, 6> H;
       if (!out.definite && !paper && dV != 0) {
         for (auto& row : H) row.fill(Mat3::Zero());
-        for (const auto& tet : pr.tets) {
-          const int id[4] = {local(tet[0]), local(tet[1]), local(tet[2]), local(tet[3])};
+        for (const auto& tet : tl) {
+          const int id[4] = {tet[0], tet[1], tet[2], tet[3]};
           const Vec3 e1 = p[id[1]] - p[id[0]], e2 = p[id[2]] - p[id[0]], e3 = p[id[3]] - p[id[0]];
           Mat3 h[4][4];
           for (auto& row : h)

@@ -1,3 +1,5 @@
+#include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstring>
 #include <sabiom/error.hpp>
@@ -79,12 +81,20 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   k2.assign(P, 0.0);
   k1_energy.assign(P, 0.0);
   prism_rest_offset.resize(6 * P);
+  prism_tet_local.resize(P);
   for (std::size_t e = 0; e < P; ++e) {
     const Prism& pr = t.prisms[e];
     Vec3 c = Vec3::Zero();
     for (int q : pr.nodes) c += t.rest[q];
     c /= 6.0;
     for (int k = 0; k < 6; ++k) prism_rest_offset[6 * e + k] = t.rest[pr.nodes[k]] - c;
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 4; ++b) {
+        const auto* it = std::find(pr.nodes.begin(), pr.nodes.end(), pr.tets[a][b]);
+        assert(it != pr.nodes.end() && "a prism's tet uses a node outside the prism");
+        prism_tet_local[e][a][b] = static_cast<int>(it - pr.nodes.begin());
+      }
+    }
     const bool on = pr.layer == Layer::Fat ? o.volume_fat : o.volume_muscle;
     if (!on) continue;
     const double A = triangle_area(t.rest[pr.nodes[0]], t.rest[pr.nodes[1]], t.rest[pr.nodes[2]]);

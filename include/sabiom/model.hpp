@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <sabiom/muscle_dynamics.hpp>
@@ -115,9 +116,11 @@ class Model {
   std::vector<double> k1_energy;        // per prism, volume_modulus / V0: the stiffness of
                                         // the energy 0.5 (K/V0) (V-V0)^2 that k1 mimics
   std::vector<Vec3> prism_rest_offset;  // 6 per prism: rest position minus rest centroid
-  std::vector<double> restoration;      // per node k_h [N/m]
-  std::vector<int> free_index;          // per node: index among free nodes, or -1
-  std::vector<int> free_nodes;          // free node ids
+  // Per prism, its three tets as corner numbers 0..5 (Prism::tets holds node ids).
+  std::vector<std::array<std::array<int, 4>, 3>> prism_tet_local;
+  std::vector<double> restoration;  // per node k_h [N/m]
+  std::vector<int> free_index;      // per node: index among free nodes, or -1
+  std::vector<int> free_nodes;      // free node ids
   // Skull: per node, the bone point and outward normal below it (bone vertex of the same
   // surface vertex); has_skull false for nodes without bone beneath (lips, bone nodes).
   std::vector<std::uint8_t> has_skull;
