@@ -59,7 +59,7 @@ struct ViewArgs {
   double dt_s = 0;
   double speed = 1.0;
   int threads = 1;
-  int msaa = 4;
+  int msaa = 0;
   double max_fps = 60;
   double script_timeout_s = 300;
   bool profile = false;
