@@ -1,0 +1,290 @@
+// `sabiom compare`: mouth-shape measures of photographs (dlib landmarks) next to SABiom's
+// simulation of the same expressions, with their differences, a JSON and a CSV of them, and a
+// picture in the paper's style (the photograph's mouth crop next to the simulated one, at the
+// same scale, landmarks drawn on both).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sabiom/error.hpp>
+#include <sabiom/expression.hpp>
+#include <sabiom/fit.hpp>
+#include <sabiom/image.hpp>
+#include <sabiom/mouth_shape.hpp>
+#include <sabiom/photo.hpp>
+#include <sabiom/playback.hpp>
+#include <sabiom/rig.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+
+namespace sabiom::cli {
+
+void PhotoArgs::add_to(CLI::App& app) {
+  app.add_option("--person", person,
+                 "Which face when a photograph holds several (1 = leftmost); default: a "
+                 "photograph must hold exactly one")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--eye-distance", eye_distance_mm,
+                 "The person's distance between the eye centres [mm], for measures in mm "
+                 "(default: eye-distance units only)")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--predictor", predictor,
+                 "dlib's 68-point shape predictor (default: $SABIOM_DLIB_PREDICTOR or "
+                 "/usr/share/dlib/shape_predictor_68_face_landmarks.dat)");
+  app.add_option("--upsample", upsample,
+                 "Upsample the photograph 0-2 times before face detection (default: automatic)")
+      ->check(CLI::Range(0, 2));
+}
+
+namespace {
+
+using Json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+namespace fs = std::filesystem;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+std::string cell(double v, int precision = 4) {
+  if (!std::isfinite(v)) return "";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", precision, v);
+  return b;
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  std::ofstream out(path);
+  out << text;
+  if (!out) throw file_error(path, "cannot write");
+}
+
+struct CompareArgs {
+  FaceArgs face;
+  std::string rig;
+  PhotoArgs photo;
+  std::string neutral;
+  std::vector<std::string> photos;  // EXPR=FILE
+  int px_per_unit = 300;
+  std::string out;
+  bool quiet = false;
+};
+
+struct PhotoPair {
+  std::string expression, file;
+};
+
+std::vector<PhotoPair> parse_photos(const std::vector<std::string>& list) {
+  std::vector<PhotoPair> out;
+  for (const std::string& s : list) {
+    const auto eq = s.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == s.size())
+      throw Error("--photo '" + s + "': give EXPRESSION=FILE (e.g. joy=smile.jpg)");
+    out.push_back({s.substr(0, eq), s.substr(eq + 1)});
+  }
+  return out;
+}
+
+}  // namespace
+
+PhotoOptions PhotoArgs::options() const {
+  PhotoOptions o;
+  o.predictor = predictor;
+  o.person = person - 1;
+  o.upsample = upsample;
+  return o;
+}
+
+Image side_by_side(const std::vector<std::pair<std::string, Image>>& panels) {
+  std::vector<Image> titled_panels;
+  for (const auto& [title, img] : panels) titled_panels.push_back(titled(img, title, 2));
+  return hstack(titled_panels, 8);
+}
+
+namespace {
+
+int run_compare(const CompareArgs& a) {
+  const auto t_start = Clock::now();
+  auto progress = [&](const std::string& line) {
+    if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
+  };
+  if (a.photos.empty()) throw Error("compare: give at least one --photo EXPRESSION=FILE");
+  const std::vector<PhotoPair> pairs = parse_photos(a.photos);
+  std::vector<Expression> exprs;
+  for (const PhotoPair& p : pairs) exprs.push_back(load_expression(find_expression(p.expression)));
+  if (a.px_per_unit < 50 || a.px_per_unit > 2000)
+    throw Error("--scale-px " + std::to_string(a.px_per_unit) + ": give 50 to 2000");
+  std::error_code ec;
+  fs::create_directories(a.out, ec);
+  if (ec) throw file_error(a.out, "cannot create output folder: " + ec.message());
+
+  // Photographs first: their errors are the user's and cheap to find.
+  const PhotoOptions po = a.photo.options();
+  std::optional<PhotoFace> neutral_face;
+  std::optional<Image> neutral_img;
+  if (!a.neutral.empty()) {
+    progress("landmarks of the neutral photograph " + a.neutral);
+    neutral_img = load_photo(a.neutral);
+    neutral_face = detect_face(*neutral_img, a.neutral, po);
+  }
+  std::vector<Image> photo_imgs;
+  std::vector<PhotoFace> photo_faces;
+  for (const PhotoPair& p : pairs) {
+    progress("landmarks of " + p.file + " (" + p.expression + ")");
+    photo_imgs.push_back(load_photo(p.file));
+    photo_faces.push_back(detect_face(photo_imgs.back(), p.file, po));
+  }
+
+  progress("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
+  auto tissue = std::make_shared<const Tissue>(a.face.build());
+  const Rig rig = build_rig(*tissue, load_rig_spec(a.rig.empty() ? default_rig_path() : a.rig));
+  Eigen::VectorXd rest(3 * tissue->num_nodes());
+  for (int i = 0; i < tissue->num_nodes(); ++i) rest.segment<3>(3 * i) = tissue->rest[i];
+  const MouthShape sim_rest = mouth_shape(*tissue, rest);
+
+  std::optional<MouthShape> photo_neutral;
+  if (neutral_face) photo_neutral = mouth_shape(*neutral_face, a.photo.eye_distance_mm);
+
+  Json results = Json::array();
+  std::string csv =
+      "expression,measure,unit,photo,simulation,difference,photo_mm,simulation_mm,"
+      "difference_mm\n";
+  std::vector<Image> rows;
+  const Image rest_render = render_frontal(*tissue, rest);
+  std::vector<std::string> unavailable;
+  for (std::size_t e = 0; e < pairs.size(); ++e) {
+    const Expression& ex = exprs[e];
+    const Timeline tl(rig, ex);
+    const std::vector<double> act = tl.at(tl.last_key_s());
+    progress("simulating '" + ex.name + "' (static equilibrium at its apex activations, " +
+             std::to_string(tissue->num_nodes()) + " nodes)");
+    const auto ts = Clock::now();
+    StepStats st;
+    const Eigen::VectorXd x = static_pose(tissue, rig, act, {}, fit_dynamics(), 0.25, &st);
+    progress("  solved in " + cell(seconds_since(ts), 1) + " s, residual " +
+             cell(st.residual_n, 6) + " N");
+    const MouthShape sim_e = mouth_shape(*tissue, x);
+    const MouthShape photo_e = mouth_shape(photo_faces[e], a.photo.eye_distance_mm);
+    const MouthMeasures pm = measure_mouth(photo_e, photo_neutral ? &*photo_neutral : nullptr);
+    const MouthMeasures sm = measure_mouth(sim_e, &sim_rest);
+    if (e == 0) unavailable = pm.unavailable();
+    Json items = Json::array();
+    std::printf("%s (%s):\n  %-28s %-5s %10s %10s %10s\n", ex.name.c_str(), pairs[e].file.c_str(),
+                "measure", "unit", "photo", "SABiom", "difference");
+    for (const MouthMeasure& p : pm.items) {
+      const MouthMeasure* s = sm.find(p.name);
+      const double diff = s->value - p.value;
+      const double diff_mm = s->mm - p.mm;
+      items.push_back({{"measure", p.name},
+                       {"unit", p.unit},
+                       {"description", p.description},
+                       {"photo", number(p.value)},
+                       {"simulation", number(s->value)},
+                       {"difference", number(diff)},
+                       {"photo_mm", number(p.mm)},
+                       {"simulation_mm", number(s->mm)},
+                       {"difference_mm", number(diff_mm)},
+                       {"needs_neutral", p.needs_reference},
+                       {"available", p.available}});
+      csv += ex.name + "," + p.name + "," + p.unit + "," + cell(p.value, 6) + "," +
+             cell(s->value, 6) + "," + cell(diff, 6) + "," + cell(p.mm, 4) + "," + cell(s->mm, 4) +
+             "," + cell(diff_mm, 4) + "\n";
+      std::printf("  %-28s %-5s %10s %10s %10s\n", p.name.c_str(), p.unit.c_str(),
+                  p.available ? cell(p.value).c_str() : "n/a", cell(s->value).c_str(),
+                  p.available ? cell(diff).c_str() : "n/a");
+    }
+    Json acts = Json::object();
+    for (std::size_t k = 0; k < act.size(); ++k)
+      if (act[k] > 0) acts[rig.muscles[k].name] = act[k];
+    results.push_back({{"expression", ex.name},
+                       {"photo", pairs[e].file},
+                       {"face_box", photo_faces[e].box},
+                       {"simulated_activations", acts},
+                       {"solver_residual_n", st.residual_n},
+                       {"measures", items}});
+    // The picture: the photograph's mouth crop next to the simulated one, same scale.
+    std::vector<MouthPoints> all = {photo_e.points, sim_e.points, sim_rest.points};
+    if (photo_neutral) all.push_back(photo_neutral->points);
+    const MouthCrop crop = mouth_crop(all, a.px_per_unit);
+    Image pc = mouth_crop_image(photo_imgs[e], photo_e, crop);
+    draw_mouth(pc, photo_e.points, crop, {40, 200, 60, 255});
+    Image sc = mouth_crop_image(render_frontal(*tissue, x), sim_e, crop);
+    draw_mouth(sc, sim_e.points, crop, {40, 90, 220, 255});
+    std::vector<std::pair<std::string, Image>> panels;
+    if (photo_neutral) {
+      Image nc = mouth_crop_image(*neutral_img, *photo_neutral, crop);
+      draw_mouth(nc, photo_neutral->points, crop, {40, 200, 60, 255});
+      Image rc = mouth_crop_image(rest_render, sim_rest, crop);
+      draw_mouth(rc, sim_rest.points, crop, {40, 90, 220, 255});
+      panels.push_back({"neutral: photo", nc});
+      panels.push_back({"neutral: SABiom", rc});
+    }
+    panels.push_back({ex.name + ": photo", pc});
+    panels.push_back({ex.name + ": SABiom", sc});
+    rows.push_back(side_by_side(panels));
+  }
+  if (!unavailable.empty()) {
+    std::string list;
+    for (const std::string& n : unavailable) list += (list.empty() ? "" : ", ") + n;
+    progress("no neutral photograph (--neutral): cannot measure " + list +
+             " for the photographs (changes from neutral); the simulation's are against its rest");
+  }
+  const Image picture = vstack(rows, 8);
+  const std::string png = (fs::path(a.out) / "compare.png").string();
+  write_png(png, picture);
+  Json unav = Json::array();
+  for (const std::string& n : unavailable) unav.push_back(n);
+  const Json doc = {
+      {"neutral_photo", a.neutral.empty() ? Json(nullptr) : Json(a.neutral)},
+      {"units",
+       "ed: eye distances (between the eye centres), 1/ed, deg, %; *_mm where the scale is known "
+       "(simulation: the face's eye distance; photos: --eye-distance)"},
+      {"difference", "simulation - photo"},
+      {"simulation_eye_distance_mm", sim_rest.mm_per_unit},
+      {"photo_eye_distance_mm",
+       a.photo.eye_distance_mm > 0 ? Json(a.photo.eye_distance_mm) : Json(nullptr)},
+      {"subdivision_level", tissue->face.subdivision_level},
+      {"unavailable_without_neutral", unav},
+      {"expressions", results},
+      {"seconds", seconds_since(t_start)}};
+  write_text((fs::path(a.out) / "compare.json").string(), doc.dump(2) + "\n");
+  write_text((fs::path(a.out) / "compare.csv").string(), csv);
+  std::printf("wrote compare.json, compare.csv and compare.png (%dx%d) to %s in %.1f s\n",
+              picture.width(), picture.height(), a.out.c_str(), seconds_since(t_start));
+  return 0;
+}
+
+}  // namespace
+
+void add_compare(CLI::App& app, std::function<void(std::function<int()>)> set_run) {
+  auto* cmd = app.add_subcommand(
+      "compare",
+      "Mouth-shape measures of photographs next to SABiom's simulation of the same expressions");
+  auto a = std::make_shared<CompareArgs>();
+  a->face.add_to(*cmd, 1);
+  cmd->add_option("--rig", a->rig, "Rig file (JSON); default: data/rig/default.json");
+  a->photo.add_to(*cmd);
+  cmd->add_option("--neutral", a->neutral,
+                  "Photograph of the person's neutral face (PNG, JPEG or BMP); without it the "
+                  "changes from neutral cannot be measured for the photographs");
+  cmd->add_option("--photo", a->photos,
+                  "EXPRESSION=FILE: a photograph of the expression (built-in name or expression "
+                  "file, simulated by SABiom); repeatable")
+      ->take_all();
+  cmd->add_option("--scale-px", a->px_per_unit, "Pixels per eye distance in the picture's crops")
+      ->capture_default_str();
+  cmd->add_flag("--quiet", a->quiet, "No progress lines on stderr");
+  cmd->add_option("--out", a->out, "Output folder")->required();
+  cmd->callback([=] { set_run([=] { return run_compare(*a); }); });
+}
+
+}  // namespace sabiom::cli
