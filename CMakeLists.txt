@@ -35,6 +35,9 @@ find_library(EPOXY_LIBRARY epoxy REQUIRED)
 # Movies: libav (FFmpeg) for MP4 (H.264 through libx264, else MPEG-4 part 2).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBAV REQUIRED libavformat libavcodec libswscale libavutil)
+# Faces in photographs: dlib (Debian's libdlib-dev, built with PNG and JPEG support; its
+# 68-point model comes from libdlib-data).
+pkg_check_modules(DLIB REQUIRED dlib-1)
 
 set(SABIOM_WARNINGS -Wall -Wextra -Wpedantic)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
@@ -63,6 +66,8 @@ target_link_libraries(sabiom PRIVATE ${PNG_LIBRARIES} ${EPOXY_LIBRARY})
 target_include_directories(sabiom PRIVATE ${PNG_INCLUDE_DIRS} ${EPOXY_INCLUDE_DIR})
 target_link_libraries(sabiom PRIVATE ${LIBAV_LINK_LIBRARIES})
 target_include_directories(sabiom PRIVATE ${LIBAV_INCLUDE_DIRS})
+target_link_libraries(sabiom PRIVATE ${DLIB_LINK_LIBRARIES} ${DLIB_LDFLAGS_OTHER})
+target_include_directories(sabiom SYSTEM PRIVATE ${DLIB_INCLUDE_DIRS})
 if(NOT BUILD_SHARED_LIBS)
   # Static consumers of the installed package need CHOLMOD and OpenMP too.
   target_link_libraries(sabiom INTERFACE $<INSTALL_INTERFACE:${CHOLMOD_LIBRARY};${SUITESPARSE_CONFIG_LIBRARY}>)

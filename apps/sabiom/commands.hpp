@@ -4,6 +4,8 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <sabiom/expression.hpp>
+#include <sabiom/image.hpp>
+#include <sabiom/photo.hpp>
 #include <sabiom/rig.hpp>
 #include <sabiom/tissue.hpp>
 #include <string>
@@ -39,6 +41,19 @@ struct ActivationArgs {
   [[nodiscard]] Timeline timeline(const Rig& rig, const Expression& expression) const;
 };
 
+// Options shared by the commands that read photographs (`compare`, `fit`; cmd_compare.cpp):
+// --person, --eye-distance, --predictor, --upsample.
+struct PhotoArgs {
+  int person = 0;              // 1-based; 0: the photograph must hold exactly one face
+  double eye_distance_mm = 0;  // the person's distance between the eye centres; 0: unknown
+  std::string predictor;       // dlib's 68-point model; empty: the default
+  int upsample = -1;
+  void add_to(CLI::App& app);
+  [[nodiscard]] PhotoOptions options() const;
+};
+// Titled panels side by side (the paper-style mouth pictures of `compare` and `fit`).
+[[nodiscard]] Image side_by_side(const std::vector<std::pair<std::string, Image>>& panels);
+
 // Each returns the command's exit code when it runs.
 void add_info(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_tissue(CLI::App& app, std::function<void(std::function<int()>)> set_run);
@@ -49,6 +64,8 @@ void add_animate(CLI::App& app, std::function<void(std::function<int()>)> set_ru
 void add_plot(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_export(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_render(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_compare(CLI::App& app, std::function<void(std::function<int()>)> set_run);
+void add_fit(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_view(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 
 }  // namespace sabiom::cli

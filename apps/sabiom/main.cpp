@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
   sabiom::cli::add_plot(app, set_run);
   sabiom::cli::add_export(app, set_run);
   sabiom::cli::add_render(app, set_run);
+  sabiom::cli::add_compare(app, set_run);
+  sabiom::cli::add_fit(app, set_run);
   sabiom::cli::add_view(app, set_run);
   try {
     app.parse(argc, argv);
