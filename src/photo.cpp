@@ -189,8 +189,13 @@ PhotoFace detect_face(const Image& image, const std::string& what, const PhotoOp
     dets = detect(img, options.upsample);
   } else {
     dets = detect(img, 0);
-    if (dets.empty() && std::max(image.width(), image.height()) < 1200) dets = detect(img, 1);
+    const bool found = std::any_of(
+        dets.begin(), dets.end(), [&](const Detection& d) { return d.score >= options.min_score; });
+    if (!found && std::max(image.width(), image.height()) < 1200) dets = detect(img, 1);
   }
+  dets.erase(std::remove_if(dets.begin(), dets.end(),
+                            [&](const Detection& d) { return d.score < options.min_score; }),
+             dets.end());
   if (dets.empty()) {
     std::ostringstream msg;
     msg << "no face found in the " << image.width() << "x" << image.height()

@@ -58,6 +58,9 @@ struct PhotoOptions {
   // Upsampling of the image before detection: -1 automatic (none, then once if no face is found
   // in an image under 1200 px a side), else 0-2 times.
   int upsample = -1;
+  // Detections below this confidence of dlib's detector (its threshold is 0) are ignored: weak
+  // false positives (about 0.05 on the test photograph's suit) would count as further faces.
+  double min_score = 0.3;
 };
 
 // $SABIOM_DLIB_PREDICTOR if set, else /usr/share/dlib/shape_predictor_68_face_landmarks.dat
