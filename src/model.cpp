@@ -2,6 +2,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <sabiom/error.hpp>
 #include <sabiom/model.hpp>
 #include <sstream>
@@ -134,6 +135,46 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
     if (nrm.norm() < 1e-12) nrm = Vec3::UnitY();
     lip_pairs.emplace_back(u, l);
     lip_normal.push_back(nrm.normalized());
+  }
+  // The next rows of the inner lips: from each seam pair outward, the upper vertex's nearest
+  // neighbour on the upper lip against the lower vertex's nearest on the lower lip, kLipRows
+  // rows deep. They may close up to the seam but not cross it, so the lips cannot slide through
+  // each other when pressed together (kiss).
+  if (o.lip_contact) {
+    constexpr int kLipRows = 3;
+    std::vector<std::uint8_t> used(t.n, 0);
+    for (const auto& [u, l] : t.face.seam_pairs) used[u] = used[l] = 1;
+    const std::size_t seams = lip_pairs.size();
+    std::vector<std::pair<int, int>> front(lip_pairs.begin(), lip_pairs.end());
+    for (int row = 1; row <= kLipRows; ++row) {
+      for (std::size_t k = 0; k < seams; ++k) {
+        const auto [u, l] = front[k];
+        if (u < 0) continue;
+        const Vec3 n = lip_normal[k];
+        auto nearest = [&](int v, double side) {
+          int best = -1;
+          double bd = std::numeric_limits<double>::infinity();
+          for (int w : t.topology.neighbours[v]) {
+            if (used[w] || side * (t.rest[w] - t.rest[v]).dot(n) <= 0) continue;
+            const double d = (t.rest[w] - t.rest[v]).squaredNorm();
+            if (d < bd) {
+              bd = d;
+              best = w;
+            }
+          }
+          return best;
+        };
+        const int a = nearest(u, 1.0), b = nearest(l, -1.0);
+        front[k] = {a, b};
+        if (a < 0 || b < 0) {
+          front[k] = {-1, -1};
+          continue;
+        }
+        used[a] = used[b] = 1;
+        lip_pairs.emplace_back(a, b);
+        lip_normal.push_back(n);
+      }
+    }
   }
   lip_stiffness.assign(lip_pairs.size(), 0.0);
   // Spring incidence.
