@@ -90,7 +90,9 @@ void BM_Step(benchmark::State& st) {
                               static_cast<double>(sim.profile().steps);
 }
 // (level, integrator): explicit ones at 2e-5 s, backward Euler at 1/60 s, static per solve.
-BENCHMARK(BM_Step)->ArgsProduct({{0, 1, 2, 3}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Step)->ArgsProduct({{0, 1}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
+// The finer levels with a fixed count, so that a full run ends in minutes.
+BENCHMARK(BM_Step)->ArgsProduct({{2, 3}, {0, 1, 2}})->Unit(benchmark::kMillisecond)->Iterations(10);
 BENCHMARK(BM_Step)->ArgsProduct({{0, 1}, {3}})->Unit(benchmark::kMillisecond)->Iterations(3);
 
 }  // namespace
