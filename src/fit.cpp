@@ -1,14 +1,18 @@
 // Fitting muscle activations to a mouth shape (fit.hpp).
 #include <Eigen/Dense>
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <limits>
+#include <mutex>
 #include <sabiom/error.hpp>
 #include <sabiom/expression.hpp>
 #include <sabiom/fit.hpp>
 #include <sabiom/simulator.hpp>
 #include <sstream>
+#include <thread>
 
 namespace sabiom {
 
@@ -76,54 +80,81 @@ const MuscleResponse* ResponseModel::find(const std::string& muscle) const {
 
 ResponseModel build_response_model(std::shared_ptr<const Tissue> tissue, const Rig& rig,
                                    const std::vector<int>& muscles, const DynamicsOptions& dynamics,
-                                   const Progress& progress) {
+                                   const Progress& progress, int workers) {
   const auto t0 = Clock::now();
+  for (int k : muscles) {
+    if (k < 0 || k >= static_cast<int>(rig.muscles.size()))
+      throw Error("response model: muscle index " + std::to_string(k) + " out of range");
+  }
+  if (workers <= 0) workers = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  workers = std::max(1, std::min<int>(workers, static_cast<int>(muscles.size())));
   DynamicsOptions opt = dynamics;
   opt.integrator = Integrator::Static;
+  if (workers > 1) opt.threads = 1;  // one muscle per worker, each solve single-threaded
   auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
-  Simulator sim(model);
   const Camera cam = frontal_camera(*tissue);
   ResponseModel out;
   out.subdivision_level = tissue->face.subdivision_level;
   const State rest = rest_state(*model);
   out.rest = mouth_shape(*tissue, rest.x, cam, kFrontalSize, kFrontalSize).points;
   const Vec40 rest_v = flatten(out.rest);
-  const std::vector<double> levels = {0.25, 0.5, 0.75, 1.0};
-  // Least squares for the cubic through zero: rows [a, a^2, a^3].
-  Eigen::Matrix<double, 4, 3> A;
-  for (int i = 0; i < 4; ++i) A.row(i) << levels[i], levels[i] * levels[i], std::pow(levels[i], 3);
-  const Eigen::Matrix<double, 3, 4> pinv = (A.transpose() * A).inverse() * A.transpose();
-  int count = 0;
-  for (int k : muscles) {
-    if (k < 0 || k >= static_cast<int>(rig.muscles.size()))
-      throw Error("response model: muscle index " + std::to_string(k) + " out of range");
-    const auto tm = Clock::now();
-    MuscleResponse r;
-    r.muscle = rig.muscles[k].name;
-    r.levels = levels;
-    State s = rest;
-    std::vector<double> act(rig.muscles.size(), 0.0);
-    Eigen::Matrix<double, 2 * kMouthPoints, 4> Y;
-    for (std::size_t l = 0; l < levels.size(); ++l) {
-      act[k] = levels[l];
-      const StepStats st = sim.solve_static(s, make_controls(rig, act));
-      r.worst_residual_n = std::max(r.worst_residual_n, st.residual_n);
-      const MouthPoints p = mouth_shape(*tissue, s.x, cam, kFrontalSize, kFrontalSize).points;
-      const Vec40 d = flatten(p) - rest_v;
-      r.samples.push_back(unflatten(d));
-      Y.col(static_cast<Eigen::Index>(l)) = d;
+  const std::vector<double> levels = {0.5, 1.0};
+  out.muscles.resize(muscles.size());
+  std::atomic<std::size_t> next{0};
+  std::atomic<int> done{0};
+  std::mutex mutex;  // progress and the first error
+  std::exception_ptr error;
+  auto work = [&] {
+    Simulator sim(model);
+    for (std::size_t q = next++; q < muscles.size(); q = next++) {
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (error) return;
+      }
+      try {
+        const int k = muscles[q];
+        const auto tm = Clock::now();
+        MuscleResponse r;
+        r.muscle = rig.muscles[k].name;
+        r.levels = levels;
+        State st = rest;
+        std::vector<double> act(rig.muscles.size(), 0.0);
+        Vec40 d[2];
+        for (std::size_t l = 0; l < levels.size(); ++l) {
+          act[k] = levels[l];
+          // From the last level in one step of at most F_max / 2 (the ramp of static_pose
+          // with increments of 1/2).
+          const StepStats ss = sim.solve_static(st, make_controls(rig, act));
+          r.worst_residual_n = std::max(r.worst_residual_n, ss.residual_n);
+          d[l] =
+              flatten(mouth_shape(*tissue, st.x, cam, kFrontalSize, kFrontalSize).points) - rest_v;
+          r.samples.push_back(unflatten(d[l]));
+        }
+        // The quadratic through zero and the two samples: d(a) = c1 a + c2 a^2.
+        r.coefficients[0] = 4 * d[0] - d[1];
+        r.coefficients[1] = 2 * d[1] - 4 * d[0];
+        r.coefficients[2].setZero();
+        r.solve_s = seconds_since(tm);
+        const int c = ++done;
+        std::lock_guard<std::mutex> lock(mutex);
+        if (progress) {
+          progress("response model (level " + std::to_string(out.subdivision_level) + "): muscle " +
+                   std::to_string(c) + "/" + std::to_string(muscles.size()) + " " + r.muscle +
+                   ", " + fmt(r.solve_s, 1) + " s");
+        }
+        out.muscles[q] = std::move(r);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!error) error = std::current_exception();
+        return;
+      }
     }
-    const Eigen::Matrix<double, 2 * kMouthPoints, 3> C = Y * pinv.transpose();
-    for (int c = 0; c < 3; ++c) r.coefficients[c] = C.col(c);
-    r.solve_s = seconds_since(tm);
-    ++count;
-    if (progress) {
-      progress("response model (level " + std::to_string(out.subdivision_level) + "): muscle " +
-               std::to_string(count) + "/" + std::to_string(muscles.size()) + " " + r.muscle +
-               ", " + fmt(r.solve_s, 1) + " s");
-    }
-    out.muscles.push_back(std::move(r));
-  }
+  };
+  std::vector<std::thread> pool;
+  for (int w = 1; w < workers; ++w) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
   out.build_s = seconds_since(t0);
   return out;
 }
@@ -355,8 +386,7 @@ FitResult fit_activations(std::shared_ptr<const Tissue> tissue, const Rig& rig,
   double warm_solve_s = 0;
   for (int s = 0; s < options.max_solves; ++s) {
     if (s > 0 && seconds_since(t0) > options.time_limit_s) {
-      say("time limit " + fmt(options.time_limit_s, 0) + " s reached: refinement stopped after " +
-          std::to_string(s) + " full solves");
+      say("time limit reached: refinement stopped after " + std::to_string(s) + " full solves");
       break;
     }
     const std::vector<double> act = to_rig(x);

@@ -4,15 +4,16 @@
 //
 // The static equilibrium solve is the forward model, and it costs seconds per solve at level 1,
 // so the fit runs in two stages:
-//   1. a response model: per muscle, one static solve ramped from rest to full activation in
-//      load steps of 1/4, keeping the mouth shape at 0.25, 0.5, 0.75 and 1; each muscle's
-//      displacement of each point is a cubic in its activation through zero, fitted to these
-//      four samples, and the muscles' displacements add up. It may be built on a coarser tissue
-//      (level 0) than the fit's: it only has to point the way;
+//   1. a response model: per muscle, static solves at activation 0.5 (from rest) and 1 (from
+//      0.5), the muscles two at a time; each muscle's displacement of each point is the
+//      quadratic in its activation through zero and the two samples, and the muscles'
+//      displacements add up. It may be built on a coarser tissue (level 0) than the fit's: it
+//      only has to point the way;
 //   2. a bounded Gauss-Newton fit (projected Newton on the free set, Tikhonov term) over the
 //      model, then refinement with full static solves at the fitted activations on the fit's
 //      tissue (each warm-started from the last): the model is shifted by the solve's misfit
-//      (defect correction, the model's Jacobian kept) and fitted again, until the activations
+//      (defect correction) and its Jacobian corrected by Broyden updates (or, once settled, by
+//      finite differences of full solves), and fitted again, until the activations
 //      move less than a tolerance, the solve budget or the time limit is spent. The reported
 //      activations, pose and residuals are those of the last full solve.
 #pragma once
@@ -40,7 +41,7 @@ struct MuscleResponse {
   std::string muscle;
   std::vector<double> levels;        // activations sampled
   std::vector<MouthPoints> samples;  // displacement from rest at each level [ed]
-  std::array<Eigen::Matrix<double, 2 * kMouthPoints, 1>, 3> coefficients{};  // a, a^2, a^3
+  std::array<Eigen::Matrix<double, 2 * kMouthPoints, 1>, 3> coefficients{};  // a, a^2, a^3 (0)
   double solve_s = 0;
   double worst_residual_n = 0;
   [[nodiscard]] Eigen::Matrix<double, 2 * kMouthPoints, 1> displacement(double a) const;
@@ -57,12 +58,13 @@ struct ResponseModel {
 
 using Progress = std::function<void(const std::string&)>;
 
-// Builds the response of the rig muscles `muscles` (indices) on `tissue`. Throws sabiom::Error
+// Builds the response of the rig muscles `muscles` (indices) on `tissue`, `workers` muscles at
+// a time (0: one per hardware thread; each solve then single-threaded). Throws sabiom::Error
 // for an index out of range, SimulationError when a solve fails.
 [[nodiscard]] ResponseModel build_response_model(std::shared_ptr<const Tissue> tissue,
                                                  const Rig& rig, const std::vector<int>& muscles,
                                                  const DynamicsOptions& dynamics = fit_dynamics(),
-                                                 const Progress& progress = {});
+                                                 const Progress& progress = {}, int workers = 0);
 
 // What to match.
 struct FitTarget {
