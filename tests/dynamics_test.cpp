@@ -555,8 +555,7 @@ TEST(FaceEquilibrium, StaticBackwardEulerAndSymplecticEulerRestAgree) {
   auto t = test::face_tissue(0);
   const MuscleLoad mu = test::patch_muscle(*t, 61, 6e-3, true);
   const double force = 0.5;
-  // Lip contact off: with it, the explicit integrators never come to rest (see
-  // DISABLED_ExplicitWithLipContactComesToRest below).
+  // Lip contact off here (ExplicitWithLipContactComesToRest below has it on).
   auto opts = [](Integrator in, double dt) {
     DynamicsOptions o = options(in, dt);
     o.lip_contact = false;
@@ -600,13 +599,11 @@ TEST(FaceEquilibrium, StaticBackwardEulerAndSymplecticEulerRestAgree) {
   EXPECT_LT(d_be_se, 5e-5);
 }
 
-// Known bug (reported): with lip contact on, symplectic Euler and RK4 keep the lip region moving
-// at ~0.1-1 m/s whatever the time step (kinetic energy levels off near 3e-6 J instead of
-// decaying), so they never reach the static equilibrium (~1.8 mm away after 0.6 s). The lip
-// projection in project_constraints splits the correction equally and gives the pair the plain
-// mean normal velocity instead of mass-weighted shares, which adds energy when the masses of a
-// pair differ by more than 3x; with mass weights this test passes (0.016 mm from static).
-TEST(FaceEquilibrium, DISABLED_ExplicitWithLipContactComesToRest) {
+// With lip contact on, symplectic Euler comes to the static equilibrium too (the lip projection
+// splits each correction by inverse mass and gives an approaching pair the common, momentum-
+// keeping velocity; with equal shares it added energy and the lips never came to rest).
+TEST(FaceEquilibrium, ExplicitWithLipContactComesToRest) {
+  if (sanitizer_build()) GTEST_SKIP() << "5e4 explicit steps: Release only";
   auto t = test::face_tissue(0);
   const MuscleLoad mu = test::patch_muscle(*t, 61, 6e-3, true);
   auto ms = make_model(t, {mu}, options(Integrator::Static, 1.0 / 60));
