@@ -192,6 +192,7 @@ TEST(CompareCommand, WithoutNeutralSaysWhatItCannotMeasure) {
   EXPECT_TRUE(width);
   EXPECT_TRUE(contains(test::read_file(out / "compare.csv"), "joy,width,ed,"));
   EXPECT_GT(fs::file_size(out / "compare.png"), 10000u);
+  if (test::sanitizer_build()) return;  // slow there; the run above covers the code
   // With a neutral (here the same photograph) every measure is made: the changes are zero.
   const fs::path out2 = test::fresh_tmp_dir("neutral");
   const test::CommandResult r2 = run_command(cli(
