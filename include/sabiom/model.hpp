@@ -98,7 +98,10 @@ struct DynamicsOptions {
   // Blow-up detection.
   double max_displacement_m = 0.05;   // from rest [m]
   double max_kinetic_energy_j = 1.0;  // [J]
-  int threads = 0;                    // 0: OpenMP default
+  // Threads of the force loops (OpenMP; 0: all cores). One by default: the loops are short
+  // (0.3 ms at level 1) and OpenMP threads that wait for a busy core cost far more than they
+  // gain (joy, level 1, 1 s: 2.8 s with 1 thread, 10 s with 2 while another job ran).
+  int threads = 1;
 };
 
 class Model {
