@@ -83,7 +83,10 @@ void round_trip(const std::string& name) {
   const Eigen::VectorXd x = static_pose(L.tissue, L.rig, truth, {}, fit_dynamics());
   const MouthShape projected = mouth_shape(*L.tissue, x);
   const ResponseModel model = build_response_model(L.tissue, L.rig, muscles);
-  for (double noise : {0.0, 0.0025}) {
+  // Under the sanitizers (several times slower) the noise-free case only.
+  const std::vector<double> noises =
+      test::sanitizer_build() ? std::vector<double>{0.0} : std::vector<double>{0.0, 0.0025};
+  for (double noise : noises) {
     FitTarget target;
     target.expression = projected;
     std::mt19937 rng(12345);
@@ -140,11 +143,14 @@ TEST(FitErrors, NameWhatIsWrong) {
 // astronaut smiles (zygomaticus major active on both sides), and a picture comes out.
 TEST(FitCommand, AstronautSmiles) {
   const fs::path out = test::fresh_tmp_dir();
-  const test::CommandResult r = run_command(
-      cli("fit --photo " + shell_quote(kAstronaut) +
-          " --subdivide 0 --max-solves 3 --muscles "
-          "zygomaticus_major,risorius,levator_anguli_oris,depressor_anguli_oris --out " +
-          shell_quote(out.string())));
+  // Under the sanitizers fewer muscles and solves (the command's code paths are the same).
+  const std::string muscles = test::sanitizer_build()
+                                  ? "zygomaticus_major,depressor_anguli_oris --max-solves 1"
+                                  : "zygomaticus_major,risorius,levator_anguli_oris,"
+                                    "depressor_anguli_oris --max-solves 3";
+  const test::CommandResult r =
+      run_command(cli("fit --photo " + shell_quote(kAstronaut) + " --subdivide 0 --muscles " +
+                      muscles + " --out " + shell_quote(out.string())));
   ASSERT_EQ(r.exit_code, 0) << r.output();
   EXPECT_TRUE(contains(r.err, "response model")) << r.err;
   EXPECT_TRUE(contains(r.err, "full solve")) << r.err;
