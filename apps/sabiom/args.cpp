@@ -1,9 +1,21 @@
 // Options shared by several commands (commands.hpp).
+#include <fstream>
+#include <sabiom/error.hpp>
 #include <sstream>
 
 #include "commands.hpp"
 
 namespace sabiom::cli {
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  std::ofstream o(path, std::ios::binary);
+  o << text;
+  if (!o) throw file_error(path, "cannot write");
+}
 
 void ActivationArgs::add_to(CLI::App& app) {
   app.add_option(

@@ -49,10 +49,6 @@ using Json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
 Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 
 std::string cell(double v, int precision = 4) {
@@ -60,12 +56,6 @@ std::string cell(double v, int precision = 4) {
   char b[64];
   std::snprintf(b, sizeof b, "%.*f", precision, v);
   return b;
-}
-
-void write_text(const std::string& path, const std::string& text) {
-  std::ofstream out(path);
-  out << text;
-  if (!out) throw file_error(path, "cannot write");
 }
 
 struct CompareArgs {

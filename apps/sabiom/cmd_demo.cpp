@@ -37,10 +37,6 @@ using Json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
 struct DemoArgs {
   FaceArgs face;
   std::string out = "sabiom-out/demo";
@@ -196,12 +192,6 @@ Figure landmarks_figure(const Tissue& t, const ExpressionResult& r) {
   z.series = {up, lo, op};
   (void)t;
   return {"Landmarks: " + r.name, {p, z}};
-}
-
-void write_text(const fs::path& path, const std::string& text) {
-  std::ofstream o(path, std::ios::binary);
-  o << text;
-  if (!o) throw file_error(path.string(), "cannot write");
 }
 
 std::string index_html(const DemoArgs& a, const Tissue& tissue,

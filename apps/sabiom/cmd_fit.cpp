@@ -31,16 +31,6 @@ using Json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-void write_text(const std::string& path, const std::string& text) {
-  std::ofstream out(path);
-  out << text;
-  if (!out) throw file_error(path, "cannot write");
-}
-
 std::string fixed(double v, int precision) {
   char b[64];
   std::snprintf(b, sizeof b, "%.*f", precision, v);

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <functional>
 #include <sabiom/expression.hpp>
 #include <sabiom/image.hpp>
@@ -13,6 +14,12 @@
 #include <vector>
 
 namespace sabiom::cli {
+
+using Clock = std::chrono::steady_clock;
+// Seconds of wall time since t0.
+[[nodiscard]] double seconds_since(Clock::time_point t0);
+// Writes `text` to the file (binary), throwing sabiom::Error naming it when it cannot.
+void write_text(const std::string& path, const std::string& text);
 
 // Options shared by the commands that build a face: --face, --landmarks, --scale, --subdivide.
 struct FaceArgs {
