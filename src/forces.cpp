@@ -67,6 +67,8 @@ BlockJacobian::BlockJacobian(const Model& m) {
     for (int a = 0; a < 6; ++a)
       for (int b = a + 1; b < 6; ++b) couple(p.nodes[a], p.nodes[b]);
   for (const auto& [u, l] : m.lip_pairs) couple(u, l);
+  for (const MuscleLoad& mu : m.muscles())
+    for (const auto& [i, j] : mu.segments) couple(i, j);
   row_start.assign(N + 1, 0);
   for (int i = 0; i < N; ++i) {
     auto& r = adj[i];
@@ -277,18 +279,47 @@ void add_muscle_forces(const Model& m, const Eigen::VectorXd& x, const std::vect
       const int i = mu.nodes[q];
       const double a = Fk * mu.weights[q];
       if (mu.toward_point) {
-        const Vec3 r = mu.point - node(x, i);
+        // Toward the point, or toward the line through it along the axis: r is the offset
+        // across the axis (P r, P = I - axis axis^T), E = a (c |P r| - p axis.x) with
+        // c = sqrt(1 - p^2), so f = a (c d + p axis) and df/dx = -(a c / |P r|)(P - d d^T).
+        const bool along = mu.axis.squaredNorm() > 0;
+        Vec3 r = mu.point - node(x, i);
+        if (along) r -= r.dot(mu.axis) * mu.axis;
         const double len = r.norm();
         if (len < 1e-9) continue;
         const Vec3 d = r / len;
-        out.force->segment<3>(3 * i) += a * d;
-        energy += a * len;
+        const double p = along ? mu.protrusion : 0.0;
+        const double c = std::sqrt(1 - p * p);
+        out.force->segment<3>(3 * i) += a * (c * d + p * mu.axis);
+        energy += a * (c * len - p * mu.axis.dot(node(x, i)));
         if (wants_jacobian(out)) {
-          add_block(out, i, i, -(a / len) * (Mat3::Identity() - d * d.transpose()));
+          Mat3 P = Mat3::Identity();
+          if (along) P -= mu.axis * mu.axis.transpose();
+          add_block(out, i, i, -(a * c / len) * (P - d * d.transpose()));
         }
       } else {
         out.force->segment<3>(3 * i) += a * mu.directions[q];
         energy -= a * mu.directions[q].dot(node(x, i));
+      }
+    }
+    // Fibre segments under tension T: E = T l, f_i = -T u, f_j = T u (u from j to i), and
+    // df_i/dx_i = -(T / l)(I - u u^T).
+    for (std::size_t q = 0; q < mu.segments.size(); ++q) {
+      const auto [i, j] = mu.segments[q];
+      const double T = Fk * mu.segment_weights[q];
+      const Vec3 d = node(x, i) - node(x, j);
+      const double l = d.norm();
+      if (l < 1e-12 || T == 0) continue;
+      const Vec3 u = d / l;
+      out.force->segment<3>(3 * i) -= T * u;
+      out.force->segment<3>(3 * j) += T * u;
+      energy += T * l;
+      if (wants_jacobian(out)) {
+        const Mat3 H = (T / l) * (Mat3::Identity() - u * u.transpose());
+        add_block(out, i, i, -H);
+        add_block(out, j, j, -H);
+        add_block(out, i, j, H);
+        add_block(out, j, i, H);
       }
     }
   }

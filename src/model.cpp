@@ -71,9 +71,28 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
       throw Error("muscle " + mu.name + ": nodes, weights and directions differ in length");
     }
     check(mu.tau_s > 0, ("muscle " + mu.name + " tau_s").c_str(), mu.tau_s, "must be > 0");
+    const double axis_norm = mu.axis.norm();
+    check(axis_norm == 0 || std::abs(axis_norm - 1) < 1e-9, ("muscle " + mu.name + " axis").c_str(),
+          axis_norm, "must be a unit vector or zero");
+    check(mu.protrusion >= 0 && mu.protrusion < 1, ("muscle " + mu.name + " protrusion").c_str(),
+          mu.protrusion, "must lie in [0, 1)");
+    check(mu.protrusion == 0 || (mu.toward_point && axis_norm > 0),
+          ("muscle " + mu.name + " protrusion").c_str(), mu.protrusion,
+          "needs a toward-point load with an axis");
     for (int q : mu.nodes) {
       if (q < 0 || q >= N)
         throw Error("muscle " + mu.name + ": node " + std::to_string(q) + " out of range");
+    }
+    if (mu.segments.size() != mu.segment_weights.size())
+      throw Error("muscle " + mu.name + ": segments and segment weights differ in length");
+    for (std::size_t q = 0; q < mu.segments.size(); ++q) {
+      const auto [i, j] = mu.segments[q];
+      if (i < 0 || i >= N || j < 0 || j >= N || i == j)
+        throw Error("muscle " + mu.name + ": segment (" + std::to_string(i) + ", " +
+                    std::to_string(j) + ") is not a pair of two nodes of the model");
+      check(mu.segment_weights[q] >= 0 && std::isfinite(mu.segment_weights[q]),
+            ("muscle " + mu.name + " segment weight").c_str(), mu.segment_weights[q],
+            "must be >= 0");
     }
   }
   // Volume terms per prism.

@@ -561,7 +561,28 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
   if (muscles) {
     for (std::size_t k = 0; k < rig->muscles.size(); ++k) {
       const Muscle& mu = rig->muscles[k];
+      if (!mu.contours.empty()) {
+        // Fibres along the lips: the middle contour, as a chain of thin cylinders on the
+        // fascia surface.
+        const std::vector<int>& path = mu.contours[mu.contours.size() / 2];
+        for (std::size_t q = 1; q < path.size(); ++q) {
+          SceneCylinder c;
+          c.muscle = static_cast<int>(k);
+          c.a = x.segment<3>(3 * t.node(Surface::Fascia, path[q - 1]));
+          c.b = x.segment<3>(3 * t.node(Surface::Fascia, path[q]));
+          c.radius_m = o.muscle_radius_scale * 0.5 * mu.thickness_m;
+          c.colour = activation_colour(activations ? (*activations)[k] : 0.0);
+          if (cut == Cutaway::Clip && L.skin) {
+            Eigen::Vector4d keep;
+            keep << into, -into.dot(camera.target);
+            c.clip_plane = keep;
+          }
+          scene.cylinders.push_back(c);
+        }
+        continue;
+      }
       SceneCylinder c;
+      c.muscle = static_cast<int>(k);
       c.a = mu.a + anchor_shift(t, x, mu.a, mu.a_vertices);
       c.b = mu.b + anchor_shift(t, x, mu.b, mu.b_vertices);
       c.radius_m = o.muscle_radius_scale * (mu.radius_m > 0 ? mu.radius_m : 0.5 * mu.width_m);

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <optional>
+#include <queue>
 #include <sabiom/error.hpp>
 #include <sabiom/rig.hpp>
 #include <set>
@@ -164,9 +165,11 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
       r.fail("name", "'" + m.name + "': use letters, digits, '_', '-' and '.'");
   }
   r.context = "muscle '" + m.name + "'";
-  r.only(j, {"name", "kind", "side", "anchor_side", "description", "origin", "insertion", "axis",
-             "centre", "width_mm", "thickness_mm", "radius_mm", "extend_mm", "stress_kpa", "tau_ms",
-             "surfaces", "profile_power", "normal_fraction"});
+  r.only(j,
+         {"name",      "kind",       "side",    "anchor_side", "description",   "origin",
+          "insertion", "axis",       "centre",  "width_mm",    "thickness_mm",  "radius_mm",
+          "extend_mm", "stress_kpa", "tau_ms",  "surfaces",    "profile_power", "normal_fraction",
+          "ring_axis", "protrusion", "contours"});
   const std::string kind = lower(r.string(r.require(j, "kind"), "kind"));
   if (kind == "linear") {
     m.kind = MuscleKind::Linear;
@@ -201,20 +204,65 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
   if (m.sides.size() == 1 && m.sides[0] != Side::None) m.anchor_side = m.sides[0];
   if (j.contains("description")) m.description = r.string(j["description"], "description");
   if (m.kind == MuscleKind::Linear) {
-    if (j.contains("axis") || j.contains("centre"))
-      r.fail(j.contains("axis") ? "axis" : "centre", "only for a sphincter");
+    if (j.contains("axis") || j.contains("centre") || j.contains("contours"))
+      r.fail(j.contains("axis")     ? "axis"
+             : j.contains("centre") ? "centre"
+                                    : "contours",
+             "only for a sphincter");
     m.a = r.anchor(r.require(j, "origin"), "origin", Surface::Bone);
     m.b = r.anchor(r.require(j, "insertion"), "insertion", Surface::Skin);
   } else {
     if (j.contains("origin") || j.contains("insertion"))
       r.fail(j.contains("origin") ? "origin" : "insertion",
              "a sphincter has no origin or insertion: give 'axis' and 'centre'");
-    const Json& axis = r.require(j, "axis");
-    if (!axis.is_array() || axis.size() != 2)
-      r.fail("axis", "expected two anchors [a, b], got " + json_text(axis));
-    m.a = r.anchor(axis[0], "axis", Surface::Skin);
-    m.b = r.anchor(axis[1], "axis", Surface::Skin);
-    m.centre = r.anchor(r.require(j, "centre"), "centre", Surface::Skin);
+    if (j.contains("contours")) {
+      const Json& c = j["contours"];
+      if (!c.is_array() || c.empty())
+        r.fail("contours", "expected a non-empty list of landmark lists, got " + json_text(c));
+      for (const Json& path : c) {
+        if (!path.is_array() || path.size() < 2)
+          r.fail("contours",
+                 "a contour is a list of at least two landmarks, got " + json_text(path));
+        std::vector<std::string> marks;
+        for (const Json& e : path) marks.push_back(r.landmark(e, "contours"));
+        m.contours.push_back(std::move(marks));
+      }
+      if (j.contains("axis") || j.contains("centre"))
+        r.fail(j.contains("axis") ? "axis" : "centre",
+               "a sphincter with contours pulls along them: no axis or centre");
+      m.a.landmarks = {m.contours.front().front()};
+      m.b.landmarks = {m.contours.front().back()};
+      m.centre = m.b;
+    } else {
+      const Json& axis = r.require(j, "axis");
+      if (!axis.is_array() || axis.size() != 2)
+        r.fail("axis", "expected two anchors [a, b], got " + json_text(axis));
+      m.a = r.anchor(axis[0], "axis", Surface::Skin);
+      m.b = r.anchor(axis[1], "axis", Surface::Skin);
+      m.centre = r.anchor(r.require(j, "centre"), "centre", Surface::Skin);
+    }
+  }
+  if (j.contains("ring_axis") || j.contains("protrusion")) {
+    if (m.kind != MuscleKind::Sphincter)
+      r.fail(j.contains("ring_axis") ? "ring_axis" : "protrusion", "only for a sphincter");
+  }
+  if (j.contains("ring_axis")) {
+    const Json& v = j["ring_axis"];
+    bool ok = v.is_array() && v.size() == 3;
+    for (std::size_t c = 0; ok && c < 3; ++c) {
+      ok = v[c].is_number() && std::isfinite(v[c].get<double>());
+      if (ok) m.ring_axis[static_cast<int>(c)] = v[c].get<double>();
+    }
+    if (!ok || m.ring_axis.norm() < 1e-12)
+      r.fail("ring_axis", "expected a non-zero direction [x, y, z], got " + json_text(v));
+    m.ring_axis.normalize();
+  }
+  if (j.contains("protrusion")) {
+    m.protrusion = r.positive(j, "protrusion", 0.0, true);
+    if (m.protrusion >= 1)
+      r.fail("protrusion", "must lie in [0, 1), got " + json_text(j["protrusion"]));
+    if (m.protrusion > 0 && !j.contains("ring_axis"))
+      r.fail("protrusion", "needs a ring_axis (the direction it tilts the pull toward)");
   }
   m.width_m = r.positive(j, "width_mm", std::nullopt) * 1e-3;
   m.thickness_m =
@@ -229,6 +277,9 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
                                  m.kind == MuscleKind::Linear ? d.normal_fraction : 1.0, true);
   if (m.normal_fraction > 1)
     r.fail("normal_fraction", "must lie in [0, 1], got " + std::to_string(m.normal_fraction));
+  if (j.contains("ring_axis") && m.normal_fraction < 1)
+    r.fail("ring_axis",
+           "needs normal_fraction 1 (the pull is toward the axis, not along the skin)");
   m.stress_pa = r.positive(j, "stress_kpa", d.stress_pa * 1e-3) * 1e3;
   m.tau_s = r.positive(j, "tau_ms", d.tau_s * 1e3) * 1e-3;
   if (j.contains("surfaces")) {
@@ -439,6 +490,92 @@ double fade(double x) {
   return 0.5 * (1 + std::cos(std::numbers::pi * x));
 }
 
+// The shortest path over the skin's edges (rest lengths) from vertex a to b, both included.
+std::vector<int> skin_path(const Tissue& t, int a, int b) {
+  std::vector<double> dist(t.n, std::numeric_limits<double>::infinity());
+  std::vector<int> from(t.n, -1);
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  dist[a] = 0;
+  open.push({0.0, a});
+  while (!open.empty()) {
+    const auto [d, v] = open.top();
+    open.pop();
+    if (d > dist[v]) continue;
+    if (v == b) break;
+    for (int w : t.topology.neighbours[v]) {
+      const double nd = d + (t.rest[w] - t.rest[v]).norm();
+      if (nd < dist[w]) {
+        dist[w] = nd;
+        from[w] = v;
+        open.push({nd, w});
+      }
+    }
+  }
+  std::vector<int> path;
+  if (from[b] < 0 && a != b) return path;
+  for (int v = b; v != -1; v = from[v]) path.push_back(v);
+  std::reverse(path.begin(), path.end());
+  return path;
+}
+
+// A sphincter along contours (MuscleSpec::contours): the fibre segments on each surface and
+// the protrusion share on their free nodes.
+void fit_contours(const Tissue& t, const MuscleSpec& s, Muscle& m, bool mirror,
+                  const std::string& source, const std::string& where) {
+  MuscleLoad& load = m.load;
+  for (std::size_t c = 0; c < s.contours.size(); ++c) {
+    std::vector<int> path;
+    for (std::size_t q = 0; q < s.contours[c].size(); ++q) {
+      Anchor a;
+      a.landmarks = {s.contours[c][q]};
+      const int v = fit_anchor(t, a, mirror, source, where + ": contour " + std::to_string(c + 1))
+                        .vertices.front();
+      if (path.empty()) {
+        path.push_back(v);
+        continue;
+      }
+      const std::vector<int> leg = skin_path(t, path.back(), v);
+      if (leg.empty())
+        throw file_error(source, where + ": contour " + std::to_string(c + 1) +
+                                     ": no path over the skin from vertex " +
+                                     std::to_string(path.back()) + " to " + std::to_string(v));
+      path.insert(path.end(), leg.begin() + 1, leg.end());
+    }
+    if (path.size() < 2)
+      throw file_error(source, where + ": contour " + std::to_string(c + 1) +
+                                   " has a single vertex: give two distinct landmarks at least");
+    m.contours.push_back(std::move(path));
+  }
+  const double chains = static_cast<double>(m.contours.size() * s.surfaces.size());
+  std::vector<int> nodes;
+  for (Surface surf : s.surfaces) {
+    for (const std::vector<int>& path : m.contours) {
+      for (std::size_t q = 0; q < path.size(); ++q) {
+        const int i = t.node(surf, path[q]);
+        if (!t.fixed[i]) nodes.push_back(i);
+        if (q == 0) continue;
+        const int h = t.node(surf, path[q - 1]);
+        if (t.fixed[h] && t.fixed[i]) continue;
+        load.segments.push_back({h, i});
+        load.segment_weights.push_back((1 - m.protrusion) / chains);
+      }
+    }
+  }
+  std::sort(nodes.begin(), nodes.end());
+  nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+  if (load.segments.empty())
+    throw file_error(source, where + ": its contours join no free node of this tissue");
+  double mass = 0;
+  for (int i : nodes) mass += t.mass[i];
+  load.toward_point = false;
+  for (int i : nodes) {
+    load.nodes.push_back(i);
+    load.weights.push_back(m.protrusion * t.mass[i] / mass);
+    load.directions.push_back(m.ring_axis.squaredNorm() > 0 ? m.ring_axis : Vec3::Zero());
+  }
+}
+
 Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::string& source,
                   const std::vector<Vec3>& skin_normals) {
   Muscle m;
@@ -450,8 +587,10 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
   const bool mirror = side != Side::None && side != s.anchor_side;
   const std::string where = "muscle '" + m.name + "'";
   const bool lin = s.kind == MuscleKind::Linear;
-  const Fitted fa = fit_anchor(t, s.a, mirror, source, where + ": " + (lin ? "origin" : "axis"));
-  const Fitted fb = fit_anchor(t, s.b, mirror, source, where + ": " + (lin ? "insertion" : "axis"));
+  const char* part_a = lin ? "origin" : s.contours.empty() ? "axis" : "contour 1";
+  const char* part_b = lin ? "insertion" : s.contours.empty() ? "axis" : "contour 1";
+  const Fitted fa = fit_anchor(t, s.a, mirror, source, where + ": " + part_a);
+  const Fitted fb = fit_anchor(t, s.b, mirror, source, where + ": " + part_b);
   m.a = fa.point;
   m.b = fb.point;
   m.a_vertices = fa.vertices;
@@ -463,6 +602,9 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
   m.extend_m = s.extend_m;
   m.profile_power = s.profile_power;
   m.normal_fraction = s.normal_fraction;
+  m.ring_axis = s.ring_axis;
+  if (mirror) m.ring_axis.x() = -m.ring_axis.x();
+  m.protrusion = s.protrusion;
   m.f_max_n = s.stress_pa * s.width_m * s.thickness_m;
   const double L = (m.b - m.a).norm();
   if (L < 1e-6) throw file_error(source, where + ": its two defining points coincide");
@@ -470,6 +612,10 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
   MuscleLoad& load = m.load;
   load.name = m.name;
   load.tau_s = s.tau_s;
+  if (!s.contours.empty()) {
+    fit_contours(t, s, m, mirror, source, where);
+    return m;
+  }
   load.toward_point = true;
   load.point = lin ? m.a : m.centre;
   double sum = 0;
@@ -517,6 +663,10 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
   }
   for (double& w : load.weights) w /= sum;
   load.toward_point = s.normal_fraction >= 1;
+  if (load.toward_point) {
+    load.axis = m.ring_axis;
+    load.protrusion = m.protrusion;
+  }
   return m;
 }
 

@@ -4,6 +4,7 @@
 #include <Eigen/Dense>
 #include <memory>
 #include <random>
+#include <sabiom/error.hpp>
 #include <sabiom/forces.hpp>
 
 #include "dynamics_util.hpp"
@@ -111,6 +112,99 @@ TEST_F(ForcesTest, MuscleJacobian) {
         add_muscle_forces(mm, x, F, o);
       },
       "muscle");
+}
+
+// Two further muscle forms: toward the line through a point along an axis, tilted forward
+// (protrusion), and fibre segments under tension along a path of skin edges (the sphincter along
+// the lips, MuscleSpec::contours). Their Jacobians against finite differences, and the energy
+// they report against the work of their forces.
+std::vector<MuscleLoad> axis_and_fibre_muscles(const Tissue& t) {
+  MuscleLoad axis = test::patch_muscle(t, 61, 6e-3, true);
+  axis.point = t.rest[13];
+  axis.axis = Vec3(0.1, 0.2, 1).normalized();
+  axis.protrusion = 0.4;
+  MuscleLoad fibres;
+  fibres.name = "fibres";
+  // A path of skin edges from vertex 61 on: always to the neighbour farthest along +x.
+  int v = 61;
+  for (int q = 0; q < 6; ++q) {
+    int next = -1;
+    for (int w : t.topology.neighbours[v])
+      if (next < 0 || t.rest[w].x() > t.rest[next].x()) next = w;
+    for (Surface surf : {Surface::Skin, Surface::Fascia}) {
+      fibres.segments.push_back({t.node(surf, v), t.node(surf, next)});
+      fibres.segment_weights.push_back(0.1 + 0.05 * q);
+    }
+    v = next;
+  }
+  return {axis, fibres};
+}
+
+TEST_F(ForcesTest, MuscleJacobianTowardAnAxisAndAlongFibres) {
+  auto m = std::make_shared<Model>(tissue_, axis_and_fibre_muscles(*tissue_), DynamicsOptions{});
+  const std::vector<double> F = {1.5, 2.0};
+  const Eigen::VectorXd x = deformed(*m, 3e-4);
+  for (int k = 0; k < 2; ++k) {
+    std::vector<double> Fk = {k == 0 ? F[0] : 0.0, k == 1 ? F[1] : 0.0};
+    check_jacobian(
+        *m, x,
+        [&](const Model& mm, const Eigen::VectorXd& xx, ForceOutput o) {
+          add_muscle_forces(mm, xx, Fk, o);
+        },
+        k == 0 ? "muscle toward an axis" : "muscle fibres");
+  }
+  // Energy: dE/dx . dir = -f . dir.
+  auto energy = [&](const Eigen::VectorXd& xx) {
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(xx.size());
+    double e = 0;
+    add_muscle_forces(*m, xx, F, ForceOutput{&f, &e, nullptr, false});
+    return std::make_pair(e, f);
+  };
+  Eigen::VectorXd dir = Eigen::VectorXd::Zero(x.size());
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0, 1);
+  for (int i = 0; i < m->num_nodes(); ++i)
+    if (!m->tissue().fixed[i])
+      for (int r = 0; r < 3; ++r) dir[3 * i + r] = g(rng);
+  const double h = 1e-8;
+  const double dE = (energy(x + h * dir).first - energy(x - h * dir).first) / (2 * h);
+  const double work = energy(x).second.dot(dir);
+  ASSERT_GT(std::abs(work), 0);
+  EXPECT_NEAR(dE, -work, 1e-5 * std::abs(work));
+  // The fibres' forces are internal: they sum to zero.
+  Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
+  add_muscle_forces(*m, x, {0.0, F[1]}, ForceOutput{&f, nullptr, nullptr, false});
+  Vec3 total = Vec3::Zero();
+  for (int i = 0; i < m->num_nodes(); ++i) total += f.segment<3>(3 * i);
+  EXPECT_LT(total.norm(), 1e-12 * f.lpNorm<Eigen::Infinity>() * m->num_nodes());
+  EXPECT_GT(f.lpNorm<Eigen::Infinity>(), 0.1);
+  // The axis form pulls across the axis plus the protrusion share along it.
+  const MuscleLoad& a = m->muscles()[0];
+  f.setZero();
+  add_muscle_forces(*m, x, {1.0, 0.0}, ForceOutput{&f, nullptr, nullptr, false});
+  double along = 0, weight = 0;
+  for (std::size_t q = 0; q < a.nodes.size(); ++q) {
+    along += f.segment<3>(3 * a.nodes[q]).dot(a.axis);
+    weight += a.weights[q];
+    EXPECT_NEAR(f.segment<3>(3 * a.nodes[q]).norm(), a.weights[q], 1e-12);
+  }
+  EXPECT_NEAR(along, a.protrusion * weight, 1e-12);
+}
+
+TEST_F(ForcesTest, MuscleFormsThatAreNotValidAreRejected) {
+  std::vector<MuscleLoad> mus = axis_and_fibre_muscles(*tissue_);
+  mus[0].axis = Vec3(0, 0, 2);
+  EXPECT_THROW(Model(tissue_, mus, {}), Error);
+  mus = axis_and_fibre_muscles(*tissue_);
+  mus[0].protrusion = 1.0;
+  EXPECT_THROW(Model(tissue_, mus, {}), Error);
+  mus = axis_and_fibre_muscles(*tissue_);
+  mus[1].segments.push_back({3, 3});
+  mus[1].segment_weights.push_back(0.1);
+  EXPECT_THROW(Model(tissue_, mus, {}), Error);
+  mus = axis_and_fibre_muscles(*tissue_);
+  mus[1].segment_weights.pop_back();
+  EXPECT_THROW(Model(tissue_, mus, {}), Error);
 }
 
 TEST_F(ForcesTest, DampingJacobianInVelocity) {

@@ -128,17 +128,74 @@ TEST(Rig, SelectionAndWeights) {
         EXPECT_NE(i / t.n, static_cast<int>(Surface::Bone)) << m.name << " acts on bone";
       }
       EXPECT_GT(load.weights[q], 0);
-      // inside the cylinder
-      const Vec3 e = (m.b - m.a).normalized();
-      const Vec3 r = t.rest[i] - m.a;
-      EXPECT_LT((r - r.dot(e) * e).norm(), m.radius_m + 1e-12) << m.name;
+      if (m.contours.empty()) {
+        // inside the cylinder
+        const Vec3 e = (m.b - m.a).normalized();
+        const Vec3 r = t.rest[i] - m.a;
+        EXPECT_LT((r - r.dot(e) * e).norm(), m.radius_m + 1e-12) << m.name;
+      }
       sum += load.weights[q];
       unique.insert(i);
     }
-    EXPECT_NEAR(sum, 1.0, 1e-9) << m.name;
+    // Along contours the nodal (protrusion) share is `protrusion`; the rest is the fibres'
+    // tension, shared equally among the paths (each contour on each surface).
+    EXPECT_NEAR(sum, m.contours.empty() ? 1.0 : m.protrusion, 1e-9) << m.name;
+    EXPECT_EQ(load.segments.empty(), m.contours.empty()) << m.name;
+    std::set<int> surfaces;
+    for (const auto& seg : load.segments) surfaces.insert(seg[0] / t.n);
+    for (double w : load.segment_weights) {
+      EXPECT_NEAR(w * static_cast<double>(m.contours.size() * surfaces.size()), 1 - m.protrusion,
+                  1e-9)
+          << m.name;
+    }
     EXPECT_EQ(unique.size(), load.nodes.size()) << m.name;
     if (!load.toward_point) {
       ASSERT_EQ(load.directions.size(), load.nodes.size());
+    }
+  }
+}
+
+// The orbicularis oris quadrants are fibres along the lips: contours of adjacent skin vertices
+// from the mouth corner to the lip midline, on the skin and fascia, mirrored left and right.
+TEST(Rig, OrbicularisFibresRunAlongTheLips) {
+  const Tissue& t = *face_tissue(1);
+  const Rig& rig = default_rig_at(1);
+  const std::vector<int> oo = rig.resolve("orbicularis_oris");
+  ASSERT_EQ(oo.size(), 4u);
+  for (int k : oo) {
+    const Muscle& m = rig.muscles[k];
+    ASSERT_EQ(m.contours.size(), 3u) << m.name;
+    const bool upper = m.base == "orbicularis_oris.upper";
+    const int corner = m.side == Side::Right ? 61 : 291;
+    EXPECT_EQ(m.contours[0].front(), corner) << m.name;
+    EXPECT_EQ(m.contours[0].back(), upper ? 0 : 17) << m.name << ": the vermilion midpoint";
+    for (const std::vector<int>& path : m.contours) {
+      double length = 0;
+      for (std::size_t q = 1; q < path.size(); ++q) {
+        const auto& nb = t.topology.neighbours[path[q - 1]];
+        EXPECT_TRUE(std::binary_search(nb.begin(), nb.end(), path[q])) << m.name;
+        length += (t.rest[path[q]] - t.rest[path[q - 1]]).norm();
+      }
+      const double chord = (t.rest[path.back()] - t.rest[path.front()]).norm();
+      EXPECT_GT(length, chord);
+      EXPECT_LT(length, 1.5 * chord) << m.name << ": the path wanders off the lip";
+      EXPECT_NEAR(t.rest[path.back()].x(), 0, 1e-6) << m.name << " ends on the midline";
+    }
+    // 2 surfaces x 3 contours, each a chain of segments.
+    std::size_t segments = 0;
+    for (const auto& path : m.contours) segments += path.size() - 1;
+    EXPECT_EQ(m.load.segments.size(), 2 * segments) << m.name;
+    for (const auto& [i, j] : m.load.segments) EXPECT_EQ(i / t.n, j / t.n) << "same surface";
+    if (m.side == Side::Left) {
+      const Muscle& r = rig.muscles[rig.find(m.base + ".R")];
+      ASSERT_EQ(r.contours.size(), m.contours.size());
+      for (std::size_t c = 0; c < m.contours.size(); ++c) {
+        ASSERT_EQ(r.contours[c].size(), m.contours[c].size()) << m.name;
+        for (std::size_t q = 0; q < m.contours[c].size(); ++q) {
+          const Vec3 a = t.rest[m.contours[c][q]], b = t.rest[r.contours[c][q]];
+          EXPECT_LT((a - Vec3(-b.x(), b.y(), b.z())).norm(), 1e-6) << m.name << " mirrored";
+        }
+      }
     }
   }
 }
@@ -335,6 +392,63 @@ TEST(RigFile, BadKindSideAndFields) {
                              "type.json");
       },
       {"type.json", "field 'width_mm'", "expected a number"});
+}
+
+TEST(RigFile, SphincterAlongContoursAndTowardAnAxis) {
+  const char* kRing = R"("kind": "sphincter", "side": "R", "width_mm": 8, "thickness_mm": 3,
+                          "contours": [[61, 185, 40, 39, 37, 0]])";
+  const RigSpec spec = parse_rig_spec(
+      one_muscle_rig(std::string(kRing) + R"(, "ring_axis": [0, 0, 2], "protrusion": 0.25)"),
+      "ring.json");
+  ASSERT_EQ(spec.muscles.size(), 1u);
+  ASSERT_EQ(spec.muscles[0].contours.size(), 1u);
+  EXPECT_EQ(spec.muscles[0].contours[0].size(), 6u);
+  EXPECT_NEAR((spec.muscles[0].ring_axis - Vec3::UnitZ()).norm(), 0, 1e-12) << "normalised";
+  const Rig rig = build_rig(*face_tissue(0), spec);
+  const Muscle& m = rig.muscles.at(0);
+  EXPECT_EQ(m.contours.at(0).front(), 61);
+  EXPECT_EQ(m.contours.at(0).back(), 0);
+  EXPECT_FALSE(m.load.toward_point);
+  for (const Vec3& d : m.load.directions) EXPECT_NEAR((d - Vec3::UnitZ()).norm(), 0, 1e-12);
+  // A cylinder sphincter pulled toward an axis through its centre.
+  const RigSpec axis = parse_rig_spec(
+      one_muscle_rig(R"("kind": "sphincter", "side": "R", "width_mm": 8, "thickness_mm": 3,
+                        "axis": [61, 0], "centre": {"landmarks": [13, 14]},
+                        "ring_axis": [0, 0, 1], "protrusion": 0.3)"),
+      "axis.json");
+  const Muscle& a = build_rig(*face_tissue(0), axis).muscles.at(0);
+  EXPECT_TRUE(a.load.toward_point);
+  EXPECT_NEAR((a.load.axis - Vec3::UnitZ()).norm(), 0, 1e-12);
+  EXPECT_EQ(a.load.protrusion, 0.3);
+  // Errors name the file, the muscle and the field.
+  const std::vector<std::pair<std::string, std::vector<std::string>>> bad = {
+      {std::string(kRing) + R"(, "axis": [61, 0])", {"field 'axis'", "no axis or centre"}},
+      {std::string(kLinear) + R"(, "contours": [[61, 0]])", {"field 'contours'", "sphincter"}},
+      {R"("kind": "sphincter", "side": "R", "width_mm": 8, "thickness_mm": 3,
+          "contours": [[61]])",
+       {"field 'contours'", "at least two landmarks"}},
+      {std::string(kRing) + R"(, "protrusion": 0.5)", {"field 'protrusion'", "ring_axis"}},
+      {std::string(kRing) + R"(, "ring_axis": [0, 0, 1], "protrusion": 1)",
+       {"field 'protrusion'", "[0, 1)"}},
+      {std::string(kRing) + R"(, "ring_axis": [0, 0])", {"field 'ring_axis'", "[x, y, z]"}},
+      {std::string(kRing) + R"(, "ring_axis": [0, 0, 1], "normal_fraction": 0.5)",
+       {"field 'ring_axis'", "normal_fraction 1"}},
+  };
+  for (const auto& [fields, words] : bad) {
+    const std::string msg =
+        test::error_of([&] { (void)parse_rig_spec(one_muscle_rig(fields), "bad.json"); });
+    std::vector<std::string> expect = {"bad.json", "muscle 'test_muscle'"};
+    expect.insert(expect.end(), words.begin(), words.end());
+    for (const std::string& w : expect)
+      EXPECT_NE(msg.find(w), std::string::npos) << "message lacks \"" << w << "\": " << msg;
+  }
+  // A landmark unknown to the face: named when the rig is built.
+  const RigSpec far = parse_rig_spec(
+      one_muscle_rig(R"("kind": "sphincter", "side": "R", "width_mm": 8, "thickness_mm": 3,
+                        "contours": [[61, 4000]])"),
+      "far.json");
+  expect_error([&] { (void)build_rig(*face_tissue(0), far); },
+               {"far.json", "contour 1", "unknown landmark 4000"});
 }
 
 TEST(RigFile, DuplicateAndMalformed) {

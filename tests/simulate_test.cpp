@@ -304,6 +304,22 @@ TEST(Expressions, KissProtrudedAndClosed) {
   EXPECT_LT(a.m.opening_mid_change_mm, 1.5) << "lips stay closed";
 }
 
+// Closed along the whole mouth: no seam pair (the upper and lower lip copies, coincident at rest)
+// parts. Fails: with the fibres along the lips the seam's lower copies slide forward and up along
+// the lip contact's plane (frictionless, so allowed) by up to ~10 mm at level 1 and the mouth
+// gapes behind them; the lips pulled toward one point (the previous sphincter) tore it open as
+// well. Needs a contact that does not let pressed lips slide (friction or a tangential tie).
+TEST(Expressions, DISABLED_KissSeamStaysClosed) {
+  const int L = expression_level();
+  const Apex& a = expression_apex(L, "kiss");
+  const Tissue& t = *fitted(L).tissue;
+  double gap = 0;
+  for (const auto& [u, l] : t.face.seam_pairs)
+    gap = std::max(gap, (a.x.segment<3>(3 * u) - a.x.segment<3>(3 * l)).norm() * 1e3);
+  std::printf("    kiss: largest seam gap %.2f mm over %zu pairs\n", gap, t.face.seam_pairs.size());
+  EXPECT_LT(gap, 1.0) << "the lips part somewhere along the seam";
+}
+
 TEST(Expressions, JoyWithTheLeftSideParalysed) {
   const int L = expression_level();
   Impairment imp;

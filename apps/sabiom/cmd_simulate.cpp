@@ -59,6 +59,13 @@ Json muscle_json(const Tissue& t, const Muscle& m) {
   if (lin) {
     j["origin"] = {{"landmarks", m.a_vertices}, {"position_mm", vec_mm(m.a)}};
     j["insertion"] = {{"landmarks", m.b_vertices}, {"position_mm", vec_mm(m.b)}};
+  } else if (!m.contours.empty()) {
+    // Fibres along contours: the skin vertex paths, the segments (all surfaces), the forward
+    // share.
+    j["contours"] = m.contours;
+    j["segments"] = m.load.segments.size();
+    j["protrusion"] = m.protrusion;
+    j["ring_axis"] = {m.ring_axis.x(), m.ring_axis.y(), m.ring_axis.z()};
   } else {
     j["axis"] = Json::array({{{"landmarks", m.a_vertices}, {"position_mm", vec_mm(m.a)}},
                              {{"landmarks", m.b_vertices}, {"position_mm", vec_mm(m.b)}}});
@@ -75,8 +82,10 @@ void print_rig(const Tissue& t, const Rig& rig) {
               "origin (landmarks)", "insertion (landmarks)", "nodes");
   for (const Muscle& m : rig.muscles) {
     const bool lin = m.kind == MuscleKind::Linear;
-    std::string a = lin ? join(m.a_vertices) : "axis " + join(m.a_vertices);
+    const bool along = !m.contours.empty();
+    std::string a = lin ? join(m.a_vertices) : (along ? "fibres " : "axis ") + join(m.a_vertices);
     std::string b = lin ? join(m.b_vertices) : "to " + join(m.b_vertices);
+    if (along) b += " (" + std::to_string(m.contours.size()) + " paths)";
     std::printf("%-44s %-9s %-4s %7.2f  %-24s %-24s %5zu\n", m.name.c_str(), to_string(m.kind),
                 m.side == Side::None ? "-" : to_string(m.side), m.f_max_n, a.c_str(), b.c_str(),
                 m.load.nodes.size());

@@ -817,7 +817,7 @@ void Viewer::pick(double wx, double wy) {
     const double score = dist - r_px + 1e-3 * depth;  // inside the cylinder: < 0; nearer wins ties
     if (score < best_score) {
       best_score = score;
-      best = static_cast<int>(k);
+      best = c.muscle;
     }
   }
   if (best >= 0 && best_score <= 3) {

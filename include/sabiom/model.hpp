@@ -16,6 +16,10 @@ namespace sabiom {
 // A muscle as the engine sees it: a set of nodes, each receiving a share (weight, summing to 1)
 // of the muscle's force along a direction: toward `point` (linear muscles: the origin;
 // sphincters: the centre) when `toward_point`, else along the fixed unit `directions`.
+// With a non-zero `axis` (unit) a toward-point load pulls toward the line through `point` along
+// `axis` instead (in the plane across it: a ring contracting toward its axis), and tilts the
+// line of action by `protrusion` = sin(angle) toward +axis: the unit direction of node i is
+// sqrt(1 - p^2) d_i + p axis, d_i the unit vector from the node to the line, across it.
 struct MuscleLoad {
   std::string name;
   std::vector<int> nodes;
@@ -23,7 +27,15 @@ struct MuscleLoad {
   std::vector<Vec3> directions;  // unit, when !toward_point
   bool toward_point = false;
   Vec3 point = Vec3::Zero();  // [m]
-  double tau_s = 0.026;       // force dynamics time constant (6) [s]
+  Vec3 axis = Vec3::Zero();   // unit, or zero: toward the point itself
+  double protrusion = 0;      // [-], in [0, 1), with an axis
+  // Fibres under tension (a ring muscle: the sphincter along the lips): each segment (i, j)
+  // carries the tension F * segment_weights[s], pulling its two nodes toward each other (energy
+  // F w |x_i - x_j|): on a curved path the pull has a resultant toward the inside of the curve,
+  // largest where the path bends most (the mouth corners). In addition to the nodal forces.
+  std::vector<std::array<int, 2>> segments;
+  std::vector<double> segment_weights;  // [-]
+  double tau_s = 0.026;                 // force dynamics time constant (6) [s]
 };
 
 enum class Integrator {

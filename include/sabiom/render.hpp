@@ -91,6 +91,7 @@ struct SceneMesh {
 
 // A cylinder (with flat caps) from a to b, for the muscles.
 struct SceneCylinder {
+  int muscle = -1;  // the rig muscle it draws (a muscle along a contour draws several)
   Vec3 a = Vec3::Zero(), b = Vec3::Zero();
   double radius_m = 1e-3;
   Rgba colour = {130, 150, 180, 255};

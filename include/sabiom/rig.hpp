@@ -4,7 +4,8 @@
 //     are pulled toward the origin, with the force largest at the insertion and falling to zero
 //     at the origin;
 //   - sphincter (orbicularis oris): no fixed point; its nodes are pulled toward a centre, all
-//     with the full force.
+//     with the full force (or toward an axis through the centre, with a forward tilt: see
+//     MuscleSpec::ring_axis).
 // Each muscle is a cylinder (axis through its two defining points, radius half its width) that
 // selects the nodes it acts on, with a smooth fall-off toward its surface. F_max = stress x
 // width x thickness, spread over the selected nodes with weights proportional to nodal mass
@@ -49,6 +50,13 @@ struct MuscleSpec {
   Anchor a;       // linear: origin (default surface bone); sphincter: first axis point
   Anchor b;       // linear: insertion (default skin); sphincter: second axis point
   Anchor centre;  // sphincter: the point its nodes are pulled toward
+  // Sphincter as fibres along the lips instead of a cylinder pulling toward a centre: each
+  // contour is a list of landmarks (from the corner to the midline, say) joined by the shortest
+  // paths over the skin's edges; the muscle's force is the tension of these paths (shared
+  // equally among the contours and `surfaces`), so that it pulls where they curve (the corners
+  // inward), and along the lips compresses them, instead of drawing every node to one point.
+  // Then 'axis' and 'centre' are not needed.
+  std::vector<std::vector<std::string>> contours;
   double width_m = 0, thickness_m = 0;  // cross-section [m]
   double radius_m = 0;                  // cylinder radius (default width / 2) [m]
   // Linear: the cylinder goes on this far past the insertion, the force fading from full at the
@@ -65,6 +73,16 @@ struct MuscleSpec {
   // and wraps over it rather than cutting through it. The force then has a fixed direction per
   // node (MuscleLoad::directions).
   double normal_fraction = 1.0;
+  // Sphincter: when non-zero (a unit direction in the face's frame, e.g. +z out of the face),
+  // its nodes are pulled toward the line through the centre along this direction instead of
+  // toward the centre itself: the ring contracts toward its axis, each node across it, so the
+  // mouth narrows and closes without drawing the lips to one point. `protrusion` = sin of the
+  // angle by which each node's line of action is tilted forward along the axis (the fibres of
+  // pars peripheralis curve forward into the lips: contracting, they evert and protrude them).
+  // With contours, the fibres carry (1 - protrusion) of the force and the rest pushes their
+  // nodes along the ring axis (mass-weighted).
+  Vec3 ring_axis = Vec3::Zero();
+  double protrusion = 0;          // [-], in [0, 1), with a ring axis
   double stress_pa = 100e3;       // maximal active stress [Pa]
   double tau_s = 0.026;           // force dynamics (6) [s]
   std::vector<Surface> surfaces;  // which surfaces it acts on (free nodes only)
@@ -100,8 +118,11 @@ struct Muscle {
   std::vector<int> a_vertices, b_vertices;  // the landmark vertices used (after mirroring)
   double width_m = 0, thickness_m = 0, radius_m = 0, extend_m = 0, profile_power = 1;
   double normal_fraction = 1;
-  double f_max_n = 0;  // stress x width x thickness [N]
-  MuscleLoad load;     // the nodes, weights and direction the engine uses
+  Vec3 ring_axis = Vec3::Zero();  // sphincter: see MuscleSpec (after mirroring)
+  double protrusion = 0;
+  std::vector<std::vector<int>> contours;  // sphincter fibres: skin vertex paths (after mirroring)
+  double f_max_n = 0;                      // stress x width x thickness [N]
+  MuscleLoad load;                         // the nodes, weights and direction the engine uses
   std::string description;
 };
 
