@@ -385,6 +385,30 @@ void add_lip_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutpu
   if (out.energy) *out.energy += energy;
 }
 
+void add_lip_tie_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  if (!m.options().lip_contact) return;
+  double energy = 0;
+  for (std::size_t k = 0; k < m.lip_seam_pairs; ++k) {
+    const double kt = m.lip_tie_stiffness[k];
+    if (kt == 0) continue;
+    const auto [u, l] = m.lip_pairs[k];
+    const Vec3& n = m.lip_normal[k];
+    const Mat3 P = Mat3::Identity() - n * n.transpose();
+    const Vec3 d = P * (node(x, u) - node(x, l));
+    out.force->segment<3>(3 * u) -= kt * d;
+    out.force->segment<3>(3 * l) += kt * d;
+    energy += 0.5 * kt * d.squaredNorm();
+    if (wants_jacobian(out)) {
+      const Mat3 H = kt * P;
+      add_block(out, u, u, -H);
+      add_block(out, l, l, -H);
+      add_block(out, u, l, H);
+      add_block(out, l, u, H);
+    }
+  }
+  if (out.energy) *out.energy += energy;
+}
+
 void add_skull_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
   if (!m.options().skull) return;
   const Tissue& t = m.tissue();
@@ -474,6 +498,7 @@ double potential_energy(const Model& m, const Eigen::VectorXd& x) {
   add_volume_forces(m, x, out);
   add_restoration_forces(m, x, out);
   add_lip_contact_forces(m, x, out);
+  add_lip_tie_forces(m, x, out);
   add_skull_contact_forces(m, x, out);
   return e;
 }

@@ -57,6 +57,7 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   check(o.biphasic_factor >= 1, "biphasic_factor", o.biphasic_factor, "must be >= 1");
   check(o.skull_contact_factor > 0, "skull_contact_factor", o.skull_contact_factor, "must be > 0");
   check(o.lip_contact_factor > 0, "lip_contact_factor", o.lip_contact_factor, "must be > 0");
+  check(o.lip_tie_factor >= 0, "lip_tie_factor", o.lip_tie_factor, "must be >= 0");
   check(o.threads >= 0, "threads", o.threads, "must be >= 0 (0: all cores)");
   check(o.newton_tolerance_n > 0, "newton_tolerance_n", o.newton_tolerance_n, "must be > 0");
   check(o.newton_step_tolerance_m >= 0, "newton_step_tolerance_m", o.newton_step_tolerance_m,
@@ -223,6 +224,11 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
     }
     lip_stiffness[k] = cnt ? o.lip_contact_factor * sum / cnt : 0.0;
   }
+  lip_seam_pairs = t.face.seam_pairs.size();
+  lip_tie_stiffness.assign(lip_seam_pairs, 0.0);
+  for (std::size_t k = 0; k < lip_seam_pairs; ++k)
+    lip_tie_stiffness[k] = o.lip_tie_factor * lip_stiffness[k] / o.lip_contact_factor;
+
   skull_stiffness.assign(N, 0.0);
   for (int i = 0; i < N; ++i) {
     if (!has_skull[i]) continue;

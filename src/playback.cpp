@@ -40,6 +40,12 @@ double explicit_time_step(const Model& m) {
     const double kv = m.k1_energy[e] * A * A / 9.0;
     for (int q : p.nodes) k[q] += kv;
   }
+  if (m.options().lip_contact) {  // the lip tie (add_lip_tie_forces)
+    for (std::size_t q = 0; q < m.lip_seam_pairs; ++q) {
+      k[m.lip_pairs[q].first] += m.lip_tie_stiffness[q];
+      k[m.lip_pairs[q].second] += m.lip_tie_stiffness[q];
+    }
+  }
   double dt = 1e-3;
   for (int i = 0; i < t.num_nodes(); ++i) {
     if (t.fixed[i] || k[i] <= 0) continue;

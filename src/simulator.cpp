@@ -125,6 +125,7 @@ void forces(Ctx& c, const Eigen::VectorXd& x, const std::vector<double>& F, Eige
   add_restoration_forces(c.m, x, out);
   add_muscle_forces(c.m, x, F, out);
   add_lip_contact_forces(c.m, x, out);
+  add_lip_tie_forces(c.m, x, out);
 }
 
 // Removes from the residual the part that active constraints carry (contact reactions).
@@ -351,6 +352,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       add_restoration_forces(m, x, out);
       add_muscle_forces(m, x, F, out);
       add_lip_contact_forces(m, x, out);
+      add_lip_tie_forces(m, x, out);
       if (inertia) {
         const Eigen::VectorXd vnew = (x - state.x) / h;
         ForceOutput damp{&f, nullptr, nullptr, false};
@@ -393,6 +395,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       add_spring_forces(m, x, out);
       add_volume_forces(m, x, out);
       add_restoration_forces(m, x, out);
+      add_lip_tie_forces(m, x, out);
       if (!constant) {  // not in the constant matrix (contact: a low-rank update, below)
         add_muscle_forces(m, x, F, out);
         add_lip_contact_forces(m, x, out);

@@ -602,16 +602,22 @@ TEST(FaceEquilibrium, StaticBackwardEulerAndSymplecticEulerRestAgree) {
 // With lip contact on, symplectic Euler comes to the static equilibrium too (the lip projection
 // splits each correction by inverse mass and gives an approaching pair the common, momentum-
 // keeping velocity; with equal shares it added energy and the lips never came to rest).
+// The lip tie is off here: with it, one deep node (the bone-surface node under seam vertex 468,
+// near the right corner, on seven springs) has two equilibria 1.76 mm apart, and the explicit
+// run and the static solve settle in different ones (the rest of the face agrees within 0.1 mm).
 TEST(FaceEquilibrium, ExplicitWithLipContactComesToRest) {
   if (sanitizer_build()) GTEST_SKIP() << "5e4 explicit steps: Release only";
   auto t = test::face_tissue(0);
   const MuscleLoad mu = test::patch_muscle(*t, 61, 6e-3, true);
-  auto ms = make_model(t, {mu}, options(Integrator::Static, 1.0 / 60));
+  DynamicsOptions os = options(Integrator::Static, 1.0 / 60);
+  os.lip_tie_factor = 0;
+  auto ms = make_model(t, {mu}, os);
   Simulator ss(ms);
   State xs = rest_state(*ms);
   ASSERT_NO_THROW(ss.solve_static(xs, Controls{{0.5}}));
   DynamicsOptions o = options(Integrator::SymplecticEuler, 1e-5);
   o.mass_damping_per_s = 20;
+  o.lip_tie_factor = 0;
   auto m = make_model(t, {mu}, o);
   Simulator sim(m);
   State s = rest_state(*m);

@@ -98,6 +98,33 @@ TEST_F(ForcesTest, LipContactJacobian) {
   check_jacobian(*m, x, add_lip_contact_forces, "lip contact");
 }
 
+TEST_F(ForcesTest, LipTieJacobianAndEnergy) {
+  DynamicsOptions o;
+  o.lip_tie_factor = 5;
+  auto m = model(o);
+  ASSERT_GT(m->lip_seam_pairs, 0u);
+  const Eigen::VectorXd x = deformed(*m, 3e-4);
+  check_jacobian(*m, x, add_lip_tie_forces, "lip tie");
+  // The tie acts across the contact normal only: moving a pair's upper copy along its normal
+  // changes nothing; across it, the energy rises.
+  const auto [u, l] = m->lip_pairs[0];
+  const Vec3 n = m->lip_normal[0];
+  auto energy = [&](const Eigen::VectorXd& xx) {
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(xx.size());
+    double e = 0;
+    add_lip_tie_forces(*m, xx, ForceOutput{&f, &e, nullptr, false});
+    return e;
+  };
+  Eigen::VectorXd rest = rest_state(*m).x, along = rest, across = rest;
+  along.segment<3>(3 * u) += 1e-3 * n;
+  across.segment<3>(3 * u) += 1e-3 * n.unitOrthogonal();
+  EXPECT_NEAR(energy(along), 0, 1e-15);
+  EXPECT_NEAR(energy(across), 0.5 * m->lip_tie_stiffness[0] * 1e-6, 1e-12);
+  EXPECT_GT(m->lip_tie_stiffness[0], 0);
+  o.lip_tie_factor = 0;
+  EXPECT_EQ(model(o)->lip_tie_stiffness[0], 0);
+}
+
 TEST_F(ForcesTest, RestorationJacobian) {
   auto m = model();
   check_jacobian(*m, deformed(*m, 3e-4), add_restoration_forces, "restoration");
@@ -234,6 +261,7 @@ TEST_F(ForcesTest, GradientFormIsTheEnergyGradient) {
   add_volume_forces(*m, x, out);
   add_restoration_forces(*m, x, out);
   add_lip_contact_forces(*m, x, out);
+  add_lip_tie_forces(*m, x, out);
   std::mt19937 rng(11);
   Eigen::VectorXd dir = Eigen::VectorXd::Zero(x.size());
   std::normal_distribution<double> g(0, 1);
@@ -265,6 +293,7 @@ TEST_F(ForcesTest, BlockJacobianHoldsTheSameMatrixAsTheTriplets) {
     add_restoration_forces(*m, x, out);
     add_muscle_forces(*m, x, F, out);
     add_lip_contact_forces(*m, x, out);
+    add_lip_tie_forces(*m, x, out);
     add_damping_forces(*m, x, x - rest_state(*m).x, out);
     const int n = static_cast<int>(x.size());
     Eigen::SparseMatrix<double> J(n, n), B(n, n);

@@ -53,7 +53,9 @@ const Fitted& fitted(int level) {
     DynamicsOptions o;
     o.integrator = Integrator::Static;
     o.newton_tolerance_n = 1e-4;
-    o.newton_max_iterations = 30;
+    // 40: with the lip tie, 30 left levator labii superioris alaeque nasi at 0.50 N (0.12 N
+    // after 60, the command line's default).
+    o.newton_max_iterations = 40;
     f.model = std::make_shared<Model>(f.tissue, f.rig.loads(), o);
     it = cache.emplace(level, std::move(f)).first;
   }
@@ -305,11 +307,10 @@ TEST(Expressions, KissProtrudedAndClosed) {
 }
 
 // Closed along the whole mouth: no seam pair (the upper and lower lip copies, coincident at rest)
-// parts. Fails: with the fibres along the lips the seam's lower copies slide forward and up along
-// the lip contact's plane (frictionless, so allowed) by up to ~10 mm at level 1 and the mouth
-// gapes behind them; the lips pulled toward one point (the previous sphincter) tore it open as
-// well. Needs a contact that does not let pressed lips slide (friction or a tangential tie).
-TEST(Expressions, DISABLED_KissSeamStaysClosed) {
+// parts. Without the lip tie (DynamicsOptions::lip_tie_factor) the seam's lower copies slid
+// forward and up along the contact's plane by up to ~10 mm at level 1, a flap with the mouth
+// gaping behind it; the lips pulled toward one point (the paper's sphincter) tore it open too.
+TEST(Expressions, KissSeamStaysClosed) {
   const int L = expression_level();
   const Apex& a = expression_apex(L, "kiss");
   const Tissue& t = *fitted(L).tissue;
@@ -425,7 +426,8 @@ TEST(SimulateCli, StaticWithActivationParalysisAndWeakness) {
   EXPECT_TRUE(fs::exists(out / "frames" / "frame_0001.obj"));
   const auto s = nlohmann::json::parse(test::read_file(out / "summary.json"));
   const auto& m = s.at("measures");
-  EXPECT_GT(m.at("corner_left").at("dy_mm").get<double>(), 1.0);
+  // Level 0, 0.8 activation: the healthy corner rises by ~1 mm (1.00 with the lip tie).
+  EXPECT_GT(m.at("corner_left").at("dy_mm").get<double>(), 0.8);
   EXPECT_LT(m.at("corner_right").at("norm_mm").get<double>(), 0.5);
   EXPECT_GT(m.at("asymmetry").at("corner_mm").get<double>(), 1.0);
   EXPECT_EQ(s.at("paralysed"), nlohmann::json::array({"R"}));

@@ -64,6 +64,11 @@ void add_damping_forces(const Model& m, const Eigen::VectorXd& x, const Eigen::V
 // the pair's rest direction from the lower to the upper lip (beyond the paper).
 void add_lip_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);
 
+// Lip tie: 0.5 k_t |P (x_u - x_l)|^2 on each seam pair, P = I - n n^T across the pair's contact
+// normal n: the lips may part along n but not slide over each other (beyond the paper). Constant
+// Hessian (k_t P), so it is part of the prefactored system matrix.
+void add_lip_tie_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);
+
 // The skull inside the implicit and static solves: a one-sided penalty 0.5 k min(0, h)^2 on the
 // height above the bone (an exact projection follows at the end of each step).
 void add_skull_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);

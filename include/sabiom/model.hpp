@@ -92,6 +92,10 @@ struct DynamicsOptions {
   bool skull = true;                 // non-penetration (4)
   bool lip_contact = true;           // seam pairs may part but not cross
   double lip_contact_factor = 20.0;
+  // Lips pressed together do not slide over each other: each seam pair (coincident at rest) is
+  // tied across its contact normal by a spring of this many times the mean skin spring stiffness
+  // at the pair (0: off); along the normal the pair stays free to part (the mouth opens).
+  double lip_tie_factor = 5.0;
   double skull_contact_factor = 20.0;  // implicit skull penalty / node's spring stiffness [-]  //
                                        // penalty / mean skin spring stiffness at the pair [-]
   // Newton (backward Euler, static): stop when the largest residual force is below this [N]
@@ -143,7 +147,9 @@ class Model {
   // Lip contact: seam pair nodes and the direction from lower to upper lip.
   std::vector<std::pair<int, int>> lip_pairs;
   std::vector<Vec3> lip_normal;
-  std::vector<double> lip_stiffness;  // penalty stiffness per pair [N/m]
+  std::vector<double> lip_stiffness;      // penalty stiffness per pair [N/m]
+  std::size_t lip_seam_pairs = 0;         // the first lip pairs are the seam's (coincident at rest)
+  std::vector<double> lip_tie_stiffness;  // per seam pair, across the normal [N/m]
   // Spring incidence (CSR): for node i, the springs touching it.
   std::vector<int> incidence_start, incidence_spring;
 
