@@ -5,7 +5,9 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <functional>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <sabiom/error.hpp>
 #include <sabiom/expression.hpp>
@@ -44,6 +46,49 @@ int increments_to(const Rig& rig, const State& state, const Controls& c) {
     jump = std::max(jump, std::abs(c.input_n[k] - state.muscle[k].force_n) /
                               std::max(rig.muscles[k].f_max_n, 1e-12));
   return std::max(1, static_cast<int>(std::ceil(jump / 0.25 - 1e-9)));
+}
+
+// A static solve, ramped in `increments` equal load steps from the forces `state` holds (the
+// intermediate ones one chunk of the model's newton_max_iterations each); the last runs chunk
+// after chunk until the residual converges, a chunk moves no point of `points` by more than
+// `settle` [ed], or `cap` iterations have run.
+struct Settled {
+  StepStats stats;
+  int iterations = 0;
+};
+Settled solve_settled(Simulator& sim, State& state, const Controls& target, int increments,
+                      const std::function<Vec40(const State&)>& points, double settle, int cap) {
+  const std::size_t nm = target.input_n.size();
+  if (state.muscle.size() != nm) throw Error("fit: controls do not match the state");
+  std::vector<double> from(nm);
+  for (std::size_t k = 0; k < nm; ++k) from[k] = state.muscle[k].force_n;
+  Settled out;
+  const int inc = std::max(1, increments);
+  for (int s = 1; s <= inc; ++s) {
+    Controls c;
+    c.input_n.resize(nm);
+    const double u = static_cast<double>(s) / inc;
+    for (std::size_t k = 0; k < nm; ++k) c.input_n[k] = from[k] + u * (target.input_n[k] - from[k]);
+    if (s < inc) {
+      out.stats = sim.solve_static(state, c);
+      out.iterations += out.stats.iterations;
+      continue;
+    }
+    Vec40 before = points(state);
+    for (int done = 0; done < cap;) {
+      out.stats = sim.solve_static(state, c);
+      out.iterations += out.stats.iterations;
+      done += std::max(1, out.stats.iterations);
+      if (out.stats.converged) break;
+      const Vec40 now = points(state);
+      double moved = 0;
+      for (int i = 0; i < kMouthPoints; ++i)
+        moved = std::max(moved, (now.segment<2>(2 * i) - before.segment<2>(2 * i)).norm());
+      before = now;
+      if (moved < settle) break;
+    }
+  }
+  return out;
 }
 
 std::string fmt(double v, int precision = 3) {
@@ -280,6 +325,8 @@ FitResult fit_activations(std::shared_ptr<const Tissue> tissue, const Rig& rig,
 
   DynamicsOptions opt = options.dynamics;
   opt.integrator = Integrator::Static;
+  const int cap = std::max(1, opt.newton_max_iterations);  // per load step
+  opt.newton_max_iterations = std::clamp(options.solve_chunk, 1, cap);
   auto sim_model = std::make_shared<const Model>(tissue, rig.loads(), opt);
   Simulator sim(sim_model);
   const State rest = rest_state(*sim_model);
@@ -356,102 +403,238 @@ FitResult fit_activations(std::shared_ptr<const Tissue> tissue, const Rig& rig,
   say("response-model fit: rms misfit " + fmt(res.model_rms, 4) + " ed (" +
       std::to_string(fit.iterations) + " iterations, " + fmt(res.fit_s, 2) + " s)");
 
-  // Refinement with full static solves.
+  // Refinement with full static solves (see fit.hpp).
   const auto t_ref = Clock::now();
-  State state = rest;
-  Vec40 y_full = y0;
-  std::vector<double> solved_act(rig.muscles.size(), 0.0);
-  res.pose = rest.x;
-  // The full solves' Jacobian at x (solved: `state`, `y_full`, activations `act`).
-  auto fd_update = [&](const std::vector<double>& act) {
-    // The full solves' Jacobian by forward differences (backward near 1), each solve
-    // warm-started from this pose; B makes the model's Jacobian at a_ref equal to it.
-    const auto tj = Clock::now();
-    for (int j = 0; j < m; ++j) {
-      const double h = x[j] > 1 - options.fd_step ? -options.fd_step : options.fd_step;
-      std::vector<double> ah = act;
-      ah[res.muscles[j]] = std::clamp(x[j] + h, 0.0, 1.0);
-      State sh = state;
-      const Controls ch = make_controls(rig, ah);
-      const StepStats sth = solve_static_ramped(sim, sh, ch, increments_to(rig, sh, ch));
-      res.worst_residual_n = std::max(res.worst_residual_n, sth.residual_n);
-      ++res.jacobian_solves;
-      const Vec40 yh = flatten(mouth_shape(*tissue, sh.x, cam, kFrontalSize, kFrontalSize).points);
-      B.col(j) = (yh - y_full) / (ah[res.muscles[j]] - x[j]) - resp[j]->derivative(x[j]);
-    }
-    say("full-solve Jacobian: " + std::to_string(m) + " solves, " + fmt(seconds_since(tj), 1) +
-        " s");
+  auto points_of = [&](const State& s) {
+    return flatten(mouth_shape(*tissue, s.x, cam, kFrontalSize, kFrontalSize).points);
   };
-  bool polished = false;
-  double warm_solve_s = 0;
+  // A full solve from `s` (ramped as static_pose, from rest again if the warm start fails).
+  // A full solve from `s` on `on` (ramped as static_pose, from rest again if the warm start
+  // fails); `full_solve` on the fit's simulator, counted.
+  auto solve_on = [&](Simulator& on, State& s, const std::vector<double>& act) {
+    const Controls c = make_controls(rig, act);
+    try {
+      return solve_settled(on, s, c, increments_to(rig, s, c), points_of, options.settle_ed, cap);
+    } catch (const SimulationError&) {
+      s = rest;
+      return solve_settled(on, s, c, increments_to(rig, s, c), points_of, options.settle_ed, cap);
+    }
+  };
+  auto count = [&](const Settled& st) {
+    res.worst_residual_n = std::max(res.worst_residual_n, st.stats.residual_n);
+    res.newton_iterations += st.iterations;
+  };
+  auto full_solve = [&](State& s, const std::vector<double>& act) {
+    const Settled st = solve_on(sim, s, act);
+    count(st);
+    return st;
+  };
+  // The cost of a full solve's points y at x (the translation and the Tikhonov term from x).
+  auto actual_cost = [&](const Vec40& y, const Eigen::VectorXd& v) {
+    Vec40 yt = y;
+    if (tr)
+      for (int i = 0; i < kMouthPoints; ++i) yt.segment<2>(2 * i) += v.segment<2>(m);
+    return 0.5 * sw.cwiseProduct(yt - tgt).squaredNorm() +
+           0.5 * options.regularisation * v.head(m).squaredNorm();
+  };
+  auto rms_of = [&](const Vec40& y, const Eigen::VectorXd& v) {
+    Vec40 yt = y;
+    if (tr)
+      for (int i = 0; i < kMouthPoints; ++i) yt.segment<2>(2 * i) += v.segment<2>(m);
+    return std::sqrt(sw.cwiseProduct(yt - tgt).squaredNorm() / kMouthPoints);
+  };
+  auto largest_change = [&](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+    return m > 0 ? (a.head(m) - b.head(m)).lpNorm<Eigen::Infinity>() : 0.0;
+  };
+  State acc = rest;  // the last accepted full solve
+  Vec40 y_acc = y0;
+  std::vector<double> acc_act(rig.muscles.size(), 0.0);
+  double f_acc = 0;
+  res.pose = rest.x;
+  double warm_solve_s = 0;  // the slowest warm-started solve so far
+  Eigen::VectorXd x_fd;     // where the finite-difference Jacobian was last made (empty: not yet)
+  // The full solves' Jacobian at the accepted point by finite differences (backward near 1),
+  // each solve warm-started from it; B makes the model's Jacobian at a_ref equal to it.
+  const int workers = std::max(
+      1, std::min(m, options.workers > 0
+                         ? options.workers
+                         : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()))));
+  std::vector<std::unique_ptr<Simulator>> fd_sims;  // for the workers beyond the first
+  auto fd_update = [&] {
+    const auto tj = Clock::now();
+    while (static_cast<int>(fd_sims.size()) + 1 < workers)
+      fd_sims.push_back(std::make_unique<Simulator>(sim_model));
+    std::vector<Vec40> yh(m);
+    std::vector<double> dh(m, 0.0);
+    std::vector<Settled> stats(m);
+    std::vector<char> made(m, 0);
+    std::atomic<int> next{0};
+    std::mutex mutex;  // warm_solve_s and the first error
+    std::exception_ptr error;
+    auto work = [&](Simulator& on) {
+      for (int j = next++; j < m; j = next++) {
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (error || seconds_since(t0) + warm_solve_s > options.time_limit_s) return;
+        }
+        try {
+          const double h = x[j] > 1 - options.fd_step ? -options.fd_step : options.fd_step;
+          std::vector<double> ah = acc_act;
+          ah[res.muscles[j]] = std::clamp(x[j] + h, 0.0, 1.0);
+          State sh = acc;
+          const auto ts = Clock::now();
+          stats[j] = solve_on(on, sh, ah);
+          yh[j] = points_of(sh);
+          dh[j] = ah[res.muscles[j]] - x[j];
+          made[j] = 1;
+          std::lock_guard<std::mutex> lock(mutex);
+          warm_solve_s = std::max(warm_solve_s, seconds_since(ts));
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (!error) error = std::current_exception();
+          return;
+        }
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int w = 1; w < workers; ++w) pool.emplace_back(work, std::ref(*fd_sims[w - 1]));
+    work(sim);
+    for (std::thread& t : pool) t.join();
+    if (error) std::rethrow_exception(error);
+    int done = 0;
+    for (int j = 0; j < m; ++j) {
+      if (!made[j]) continue;
+      count(stats[j]);
+      ++res.jacobian_solves;
+      ++done;
+      B.col(j) = (yh[j] - y_acc) / dh[j] - resp[j]->derivative(x[j]);
+    }
+    x_fd = x;
+    say("full-solve Jacobian: " + std::to_string(done) + " solves" +
+        (done < m ? " (time limit: the model's columns kept for the other " +
+                        std::to_string(m - done) + ")"
+                  : std::string()) +
+        ", " + std::to_string(workers) + " at a time, " + fmt(seconds_since(tj), 1) + " s");
+  };
+  // Whether a finite-difference Jacobian is worth making now: none yet, or (`moved`) the
+  // accepted point has moved by more than fd_step since the last; and the time limit leaves room.
+  auto fd_due = [&](bool moved) {
+    return options.fd_polish && !options.fd_jacobian && m > 0 &&
+           (x_fd.size() == 0 || (moved && largest_change(x, x_fd) > options.fd_step)) &&
+           seconds_since(t0) + (m + 1) * warm_solve_s < options.time_limit_s;
+  };
+  double radius = std::max(options.trust_radius, options.tolerance);
+  res.stop = "no full solve (max_solves 0)";
   for (int s = 0; s < options.max_solves; ++s) {
-    if (s > 0 && seconds_since(t0) > options.time_limit_s) {
+    if (s > 0 && seconds_since(t0) + warm_solve_s > options.time_limit_s) {
+      res.stop = "the time limit (" + fmt(options.time_limit_s, 0) + " s)";
       say("time limit reached: refinement stopped after " + std::to_string(s) + " full solves");
       break;
     }
-    const std::vector<double> act = to_rig(x);
-    const Controls c = make_controls(rig, act);
+    // The candidate: the model's optimum, within the trust region once a solve is accepted.
+    BoundedLsq cand;
+    double move = 0, predicted = 0;
+    if (s > 0) {
+      BoundedLsq best = bounded_least_squares(eval, x, lo, hi, options.regularisation);
+      move = largest_change(best.x, x);
+      if (move < options.tolerance && fd_due(true)) {
+        // Settled on the model's Jacobian: check with the full solves' own before stopping.
+        fd_update();
+        best = bounded_least_squares(eval, x, lo, hi, options.regularisation);
+        move = largest_change(best.x, x);
+      }
+      if (move < options.tolerance) {
+        res.converged = true;
+        res.stop = "settled: the model's optimum is within " + fmt(options.tolerance, 3) +
+                   " of the last accepted solve";
+        break;
+      }
+      cand = best;
+      if (move > radius) {
+        Eigen::VectorXd lo_t = lo, hi_t = hi;
+        for (int j = 0; j < m; ++j) {
+          lo_t[j] = std::max(lo[j], x[j] - radius);
+          hi_t[j] = std::min(hi[j], x[j] + radius);
+        }
+        cand = bounded_least_squares(eval, x, lo_t, hi_t, options.regularisation);
+      }
+      predicted = f_acc - cand.cost;  // the model matches the accepted solve at x
+      if (!(predicted > 1e-14 * std::max(f_acc, 1e-30))) {
+        res.converged = true;
+        res.stop = "settled: the model predicts no decrease";
+        break;
+      }
+    } else {
+      cand.x = x;
+    }
+    const std::vector<double> act = to_rig(cand.x);
+    State trial = acc;
     const auto ts = Clock::now();
-    StepStats st;
-    try {
-      st = solve_static_ramped(sim, state, c, increments_to(rig, state, c));
-    } catch (const SimulationError&) {
-      state = rest;  // the warm start failed: ramp from rest
-      st = solve_static_ramped(sim, state, c, increments_to(rig, state, c));
-    }
+    const Settled st = full_solve(trial, act);
     ++res.solves;
-    res.worst_residual_n = std::max(res.worst_residual_n, st.residual_n);
-    solved_act = act;
-    res.pose = state.x;
-    const Vec40 y_prev = y_full;
-    y_full = flatten(mouth_shape(*tissue, state.x, cam, kFrontalSize, kFrontalSize).points);
-    if (s > 0 && !options.fd_jacobian) {
-      // Broyden: make the corrected model's change from the last solve match the full solves'.
-      const Eigen::VectorXd da = x.head(m) - a_ref;
-      const double dd = da.squaredNorm();
-      if (dd > 1e-12) {
-        const Vec40 predicted = raw_model(x) - raw_model(a_ref) + B * da;
-        B += (y_full - y_prev - predicted) * da.transpose() / dd;
+    const double solve_s = seconds_since(ts);
+    if (s > 0) warm_solve_s = std::max(warm_solve_s, solve_s);
+    const Vec40 y_new = points_of(trial);
+    const double f_new = actual_cost(y_new, cand.x);
+    const double step = largest_change(cand.x, x);
+    bool accept = s == 0;
+    double rho = 1;
+    if (s > 0) {
+      if (!options.fd_jacobian) {
+        // Broyden: make the corrected model's change from the accepted solve match the full
+        // solves'.
+        const Eigen::VectorXd da = cand.x.head(m) - a_ref;
+        const double dd = da.squaredNorm();
+        if (dd > 1e-12) {
+          const Vec40 predicted_change = raw_model(cand.x) - raw_model(a_ref) + B * da;
+          B += (y_new - y_acc - predicted_change) * da.transpose() / dd;
+        }
       }
+      rho = (f_acc - f_new) / predicted;
+      accept = rho > 0.1;
+      if (rho < 0.25)
+        radius = 0.5 * step;
+      else if (rho > 0.75 && step > 0.9 * radius)
+        radius = std::min(1.0, 2 * radius);
     }
-    a_ref = x.head(m);
-    defect = y_full - raw_model(x);
-    if (options.fd_jacobian) fd_update(act);
-    BoundedLsq next = bounded_least_squares(eval, x, lo, hi, options.regularisation);
-    double move = 0;
-    for (int j = 0; j < m; ++j) move = std::max(move, std::abs(next.x[j] - x[j]));
-    if (s > 0) warm_solve_s = std::max(warm_solve_s, seconds_since(ts));
-    if (move < options.tolerance && options.fd_polish && !options.fd_jacobian && !polished &&
-        seconds_since(t0) + m * warm_solve_s < options.time_limit_s) {
-      // Settled on the model's Jacobian: check with the full solves' own before stopping.
-      polished = true;
-      fd_update(act);
-      next = bounded_least_squares(eval, x, lo, hi, options.regularisation);
-      move = 0;
-      for (int j = 0; j < m; ++j) move = std::max(move, std::abs(next.x[j] - x[j]));
+    say("full solve " + std::to_string(s + 1) + "/" + std::to_string(options.max_solves) + ": " +
+        fmt(solve_s, 1) + " s (" + std::to_string(st.iterations) + " Newton iterations, residual " +
+        fmt(st.stats.residual_n, 5) + " N), rms misfit " + fmt(rms_of(y_new, cand.x), 4) + " ed" +
+        (s == 0 ? std::string()
+                : ", largest activation change " + fmt(step, 3) + ", actual/predicted decrease " +
+                      fmt(rho, 2) + (accept ? ": accepted" : ": rejected") + ", trust radius " +
+                      fmt(radius, 3)));
+    if (accept) {
+      ++res.accepted;
+      x = cand.x;
+      acc = std::move(trial);
+      y_acc = y_new;
+      acc_act = act;
+      f_acc = f_new;
+      a_ref = x.head(m);
+      defect = y_acc - raw_model(x);
+      res.pose = acc.x;
+      // The response model's Jacobian can be off by up to a factor 2 (another subdivision level,
+      // muscles that interact): the full solves' own from the start.
+      if (options.fd_jacobian || (s == 0 && fd_due(false))) fd_update();
     }
-    {
-      Eigen::VectorXd r = sw.cwiseProduct(y_full - tgt);
-      if (tr) {
-        Eigen::VectorXd rr = r;
-        for (int i = 0; i < kMouthPoints; ++i)
-          rr.segment<2>(2 * i) += sw.segment<2>(2 * i).cwiseProduct(x.segment<2>(m));
-        r = rr;
-      }
-      say("full solve " + std::to_string(s + 1) + "/" + std::to_string(options.max_solves) + ": " +
-          fmt(seconds_since(ts), 1) + " s, residual force " + fmt(st.residual_n, 5) +
-          " N, rms misfit " + fmt(std::sqrt(r.squaredNorm() / kMouthPoints), 4) +
-          " ed, largest activation change next " + fmt(move, 3));
+    if (radius < options.tolerance && fd_due(false)) {
+      // Steps fail on the model's Jacobian: the full solves' own, and a fresh trust region.
+      fd_update();
+      radius = std::max(options.trust_radius, options.tolerance);
     }
-    if (move < options.tolerance) {
+    if (radius < options.tolerance) {
       res.converged = true;
+      res.stop = "settled: no step larger than " + fmt(options.tolerance, 3) +
+                 " lowers the full solves' misfit (trust radius " + fmt(radius, 4) + ")";
       break;
     }
-    x = next.x;
+    if (s + 1 == options.max_solves) res.stop = "the solve budget (" + std::to_string(s + 1) + ")";
   }
+  say("refinement: " + res.stop);
   res.refine_s = seconds_since(t_ref);
-  res.activation = res.solves > 0 ? solved_act : res.model_activation;
-  if (res.solves == 0) y_full = model_points(x);
+  res.activation = res.solves > 0 ? acc_act : res.model_activation;
+  const Vec40 y_full = res.solves > 0 ? y_acc : Vec40(model_points(x));
   // The translation that best fits the final pose.
   Vec2 t = Vec2::Zero();
   if (tr) {
@@ -472,6 +655,27 @@ FitResult fit_activations(std::shared_ptr<const Tissue> tissue, const Rig& rig,
     ss += res.residual[i] * res.residual[i];
   }
   res.rms = std::sqrt(ss / kMouthPoints);
+  // Standard errors from the final Jacobian (the translation as fitted to the final pose).
+  res.standard_error.assign(rig.muscles.size(), std::numeric_limits<double>::quiet_NaN());
+  {
+    Eigen::VectorXd xs = x, r;
+    if (tr) xs.segment<2>(m) = t;
+    Eigen::MatrixXd J;
+    eval(xs, r, J);
+    Vec40 rf = y_full - tgt;
+    for (int i = 0; i < kMouthPoints; ++i) rf.segment<2>(2 * i) += t;
+    rf = sw.cwiseProduct(rf);
+    const int dof = 2 * kMouthPoints - n;
+    res.sigma =
+        dof > 0 ? std::sqrt(rf.squaredNorm() / dof) : std::numeric_limits<double>::quiet_NaN();
+    if (dof > 0 && m > 0) {
+      Eigen::MatrixXd H = J.transpose() * J;
+      for (int j = 0; j < m; ++j) H(j, j) += options.regularisation;
+      const Eigen::MatrixXd C = H.completeOrthogonalDecomposition().pseudoInverse();
+      for (int j = 0; j < m; ++j)
+        res.standard_error[res.muscles[j]] = res.sigma * std::sqrt(std::max(0.0, C(j, j)));
+    }
+  }
   return res;
 }
 

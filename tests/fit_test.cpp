@@ -1,11 +1,18 @@
 // Tests of the activation fit (fit.hpp) and the `sabiom fit` / `sabiom compare` commands.
 //
 // Round trip at level 0: the apex activations of joy, sadness and disgust (data/expressions) are
-// simulated with static_pose (fit_dynamics(), the solver the fit's refinement uses, ramped from
-// rest), the mouth landmarks projected by the frontal camera, and the expression's muscles
-// fitted (left and right separately). The recovered activations are those of the fit's last full
-// static solve (the response model only points the way). Landmark noise: Gaussian, per
-// coordinate, in eye distances (ed).
+// simulated with static_pose (fit_dynamics(), ramped from rest), the mouth landmarks projected by
+// the frontal camera, and the expression's muscles fitted (left and right separately). The
+// recovered activations are those of the fit's last accepted full static solve (the response
+// model only points the way). Landmark noise: Gaussian, sigma per coordinate in eye distances
+// (ed, the distance between the eye centres: the usual normalisation of landmark error);
+// "1% noise" is sigma = 0.01 ed (0.64 mm on the default face).
+//
+// Without noise every activation is recovered within 0.1 (the acceptance). With 1% noise it is
+// not within 0.2, and no fit to these points can do it: the fit explains the noisy points better
+// than the true activations do (checked below), so its errors come from the points, not the
+// optimiser; they are what the fit's standard errors say (also checked). docs/PHOTOS.md has the
+// figures and the Cramer-Rao bounds.
 
 #include <gtest/gtest.h>
 
@@ -83,36 +90,62 @@ void round_trip(const std::string& name) {
   const Eigen::VectorXd x = static_pose(L.tissue, L.rig, truth, {}, fit_dynamics());
   const MouthShape projected = mouth_shape(*L.tissue, x);
   const ResponseModel model = build_response_model(L.tissue, L.rig, muscles);
-  // Under the sanitizers (several times slower) the noise-free case only.
-  const std::vector<double> noises =
-      test::sanitizer_build() ? std::vector<double>{0.0} : std::vector<double>{0.0, 0.0025};
-  for (double noise : noises) {
+  // Noise-free, then 1% noise with three seeds (under the sanitizers, several times slower, the
+  // noise-free case only).
+  struct Case {
+    double noise;
+    unsigned seed;
+  };
+  std::vector<Case> cases = {{0.0, 0}};
+  if (!test::sanitizer_build())
+    for (unsigned seed = 1; seed <= 3; ++seed) cases.push_back({0.01, seed});
+  for (const Case& c : cases) {
     FitTarget target;
     target.expression = projected;
-    std::mt19937 rng(12345);
+    std::mt19937 rng(c.seed);
     std::normal_distribution<double> n(0.0, 1.0);
-    for (Vec2& p : target.expression.points) p += noise * Vec2(n(rng), n(rng));
+    double noise_ss = 0;
+    for (Vec2& p : target.expression.points) {
+      const Vec2 d = c.noise * Vec2(n(rng), n(rng));
+      p += d;
+      noise_ss += d.squaredNorm();
+    }
+    // The misfit of the true activations: the noise itself.
+    const double truth_rms = std::sqrt(noise_ss / kMouthPoints);
     FitOptions o;
     o.muscles = muscles;
-    o.max_solves = 6;
     const FitResult r = fit_activations(L.tissue, L.rig, model, target, o);
     double worst = 0, worst_model = 0;
     std::string line;
     for (int k : muscles) {
-      worst = std::max(worst, std::abs(r.activation[k] - truth[k]));
+      const double err = std::abs(r.activation[k] - truth[k]);
+      worst = std::max(worst, err);
       worst_model = std::max(worst_model, std::abs(r.model_activation[k] - truth[k]));
-      char b[160];
-      std::snprintf(b, sizeof b, " %s %.2f->%.2f", L.rig.muscles[k].name.c_str(), truth[k],
-                    r.activation[k]);
+      char b[200];
+      std::snprintf(b, sizeof b, " %s %.2f->%.2f (se %.2f)", L.rig.muscles[k].name.c_str(),
+                    truth[k], r.activation[k], r.standard_error[k]);
       line += b;
+      if (c.noise > 0) {
+        // The reported standard errors account for the errors.
+        EXPECT_LE(err, 3 * r.standard_error[k] + 0.05)
+            << name << " seed " << c.seed << " " << L.rig.muscles[k].name;
+      }
     }
     std::printf(
-        "    %s, noise %.4f ed: worst error %.3f (response model alone %.3f), rms %.4f ed, "
-        "%d + %d full solves;%s\n",
-        name.c_str(), noise, worst, worst_model, r.rms, r.solves, r.jacobian_solves, line.c_str());
+        "    %s, noise %.4f ed (seed %u): worst error %.3f (response model alone %.3f), rms %.4f "
+        "ed (true activations %.4f), %d + %d full solves, %s;%s\n",
+        name.c_str(), c.noise, c.seed, worst, worst_model, r.rms, truth_rms, r.solves,
+        r.jacobian_solves, r.stop.c_str(), line.c_str());
     EXPECT_GT(r.solves, 0);
-    EXPECT_LT(worst, noise == 0 ? 0.1 : 0.2) << name << " noise " << noise;
-    EXPECT_LT(r.rms, 0.002 + 1.5 * noise);
+    if (c.noise == 0) {
+      EXPECT_TRUE(r.converged) << name << ": " << r.stop;
+      EXPECT_LT(worst, 0.1) << name;
+      EXPECT_LT(r.rms, 0.002) << name;
+    } else {
+      // The optimiser is not what limits the recovery: the fitted pose matches the noisy points
+      // at least as well as the truth's (2% and 0.0005 ed for the solves' own scatter).
+      EXPECT_LE(r.rms, 1.02 * truth_rms + 0.0005) << name << " seed " << c.seed;
+    }
   }
 }
 
@@ -161,6 +194,11 @@ TEST(FitCommand, AstronautSmiles) {
               j["rms_ed"].get<double>(), j["seconds"]["total"].get<double>());
   EXPECT_GT(zl, 0.3);
   EXPECT_GT(zr, 0.3);
+  // How well each activation is determined, and why the refinement stopped.
+  EXPECT_TRUE(j["standard_errors"]["zygomaticus_major.L"].is_number()) << j["standard_errors"];
+  EXPECT_GE(j["standard_errors"]["zygomaticus_major.L"].get<double>(), 0.0);
+  EXPECT_FALSE(j["stopped"].get<std::string>().empty());
+  EXPECT_TRUE(contains(r.out, "std. error")) << r.out;
   EXPECT_LT(j["activations"]["depressor_anguli_oris.L"].get<double>(), zl);
   EXPECT_TRUE(fs::file_size(out / "fit.png") > 10000);
   EXPECT_TRUE(fs::exists(out / "residuals.csv"));

@@ -1,4 +1,6 @@
 // Options shared by several commands (commands.hpp).
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sabiom/error.hpp>
 #include <sstream>
@@ -15,6 +17,13 @@ void write_text(const std::string& path, const std::string& text) {
   std::ofstream o(path, std::ios::binary);
   o << text;
   if (!o) throw file_error(path, "cannot write");
+}
+
+std::string fixed(double v, int precision) {
+  if (!std::isfinite(v)) return "";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", precision, v);
+  return b;
 }
 
 void ActivationArgs::add_to(CLI::App& app) {

@@ -51,13 +51,6 @@ namespace fs = std::filesystem;
 
 Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 
-std::string cell(double v, int precision = 4) {
-  if (!std::isfinite(v)) return "";
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", precision, v);
-  return b;
-}
-
 struct CompareArgs {
   FaceArgs face;
   std::string rig;
@@ -160,8 +153,8 @@ int run_compare(const CompareArgs& a) {
     const auto ts = Clock::now();
     StepStats st;
     const Eigen::VectorXd x = static_pose(tissue, rig, act, {}, fit_dynamics(), 0.25, &st);
-    progress("  solved in " + cell(seconds_since(ts), 1) + " s, residual " +
-             cell(st.residual_n, 6) + " N");
+    progress("  solved in " + fixed(seconds_since(ts), 1) + " s, residual " +
+             fixed(st.residual_n, 6) + " N");
     const MouthShape sim_e = mouth_shape(*tissue, x);
     const MouthShape photo_e = mouth_shape(photo_faces[e], a.photo.eye_distance_mm);
     const MouthMeasures pm = measure_mouth(photo_e, photo_neutral ? &*photo_neutral : nullptr);
@@ -185,12 +178,12 @@ int run_compare(const CompareArgs& a) {
                        {"difference_mm", number(diff_mm)},
                        {"needs_neutral", p.needs_reference},
                        {"available", p.available}});
-      csv += ex.name + "," + p.name + "," + p.unit + "," + cell(p.value, 6) + "," +
-             cell(s->value, 6) + "," + cell(diff, 6) + "," + cell(p.mm, 4) + "," + cell(s->mm, 4) +
-             "," + cell(diff_mm, 4) + "\n";
+      csv += ex.name + "," + p.name + "," + p.unit + "," + fixed(p.value, 6) + "," +
+             fixed(s->value, 6) + "," + fixed(diff, 6) + "," + fixed(p.mm, 4) + "," +
+             fixed(s->mm, 4) + "," + fixed(diff_mm, 4) + "\n";
       std::printf("  %-28s %-5s %10s %10s %10s\n", p.name.c_str(), p.unit.c_str(),
-                  p.available ? cell(p.value).c_str() : "n/a", cell(s->value).c_str(),
-                  p.available ? cell(diff).c_str() : "n/a");
+                  p.available ? fixed(p.value).c_str() : "n/a", fixed(s->value).c_str(),
+                  p.available ? fixed(diff).c_str() : "n/a");
     }
     Json acts = Json::object();
     for (std::size_t k = 0; k < act.size(); ++k)

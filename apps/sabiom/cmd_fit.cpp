@@ -31,12 +31,6 @@ using Json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 
-std::string fixed(double v, int precision) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", precision, v);
-  return b;
-}
-
 struct FitArgs {
   FaceArgs face;
   std::string rig;
@@ -47,7 +41,7 @@ struct FitArgs {
   std::string name;
   int model_level = 0;
   double regularisation = 1e-6;
-  int max_solves = 5;
+  int max_solves = 12;
   double time_limit_s = 100;
   bool translation = false, no_translation = false;
   bool fd_jacobian = false;
@@ -121,7 +115,7 @@ int run_fit(const FitArgs& a) {
     model_muscles.push_back(j);
   }
   progress("response model: " + std::to_string(muscles.size()) +
-           " muscles, one static solve each (ramped 0.25, 0.5, 0.75, 1)");
+           " muscles, two static solves each (activation 0.5 from rest, then 1)");
   const ResponseModel model =
       build_response_model(model_tissue, model_rig, model_muscles, fit_dynamics(), progress);
   progress("response model built in " + fixed(model.build_s, 1) + " s");
@@ -200,10 +194,12 @@ int run_fit(const FitArgs& a) {
   const Image picture = side_by_side(panels);
   write_png((fs::path(a.out) / "fit.png").string(), picture);
 
-  Json fitted = Json::object(), model_only = Json::object();
+  Json fitted = Json::object(), model_only = Json::object(), errors = Json::object();
   for (int k : muscles) {
     fitted[rig.muscles[k].name] = fit.activation[k];
     model_only[rig.muscles[k].name] = fit.model_activation[k];
+    const double se = fit.standard_error[k];
+    errors[rig.muscles[k].name] = std::isfinite(se) ? Json(se) : Json(nullptr);
   }
   const Json summary = {
       {"photo", a.photo_file},
@@ -217,13 +213,18 @@ int run_fit(const FitArgs& a) {
       {"translation_ed", {fit.translation.x(), fit.translation.y()}},
       {"activations", fitted},
       {"model_activations", model_only},
+      {"standard_errors", errors},
+      {"sigma_ed", std::isfinite(fit.sigma) ? Json(fit.sigma) : Json(nullptr)},
       {"rms_ed", fit.rms},
       {"rms_mm", fit.rms * mm},
       {"model_rms_ed", fit.model_rms},
       {"residuals", res},
       {"full_solves", fit.solves},
+      {"accepted_solves", fit.accepted},
       {"jacobian_solves", fit.jacobian_solves},
+      {"newton_iterations", fit.newton_iterations},
       {"converged", fit.converged},
+      {"stopped", fit.stop},
       {"solver_worst_residual_n", fit.worst_residual_n},
       {"activations_from",
        fit.solves > 0 ? "the last full static solve" : "the response model alone"},
@@ -235,14 +236,24 @@ int run_fit(const FitArgs& a) {
       {"expression_file", expr_path}};
   write_text((fs::path(a.out) / "fit.json").string(), summary.dump(2) + "\n");
 
-  std::printf("fitted activations (%s; rms misfit %.4f ed = %.2f mm, %d full solves%s):\n",
-              fit.solves > 0 ? "from the last full static solve" : "from the response model",
-              fit.rms, fit.rms * mm, fit.solves, fit.converged ? ", converged" : "");
+  std::printf(
+      "fitted activations (%s; rms misfit %.4f ed = %.2f mm; %d full solves + %d for the "
+      "Jacobian; %s: %s):\n",
+      fit.solves > 0 ? "from the last accepted full static solve" : "from the response model",
+      fit.rms, fit.rms * mm, fit.solves, fit.jacobian_solves,
+      fit.converged ? "converged" : "not converged", fit.stop.c_str());
+  std::printf("  %-44s %s  %s   %s\n", "muscle", "activation", "std. error", "response model");
   for (int k : muscles) {
     if (fit.activation[k] < 0.005 && fit.model_activation[k] < 0.005) continue;
-    std::printf("  %-44s %.3f   (response model alone %.3f)\n", rig.muscles[k].name.c_str(),
-                fit.activation[k], fit.model_activation[k]);
+    const double e = fit.standard_error[k];
+    const std::string se = !std::isfinite(e) ? "n/a" : e > 1 ? "> 1" : fixed(e, 3);
+    std::printf("  %-44s %10.3f  %10s   %14.3f\n", rig.muscles[k].name.c_str(), fit.activation[k],
+                se.c_str(), fit.model_activation[k]);
   }
+  std::printf(
+      "  (standard errors from the final Jacobian and the residual's %.4f ed per coordinate, "
+      "> 1: not determined by the points; muscles below 0.005 not listed)\n",
+      fit.sigma);
   std::printf("wrote %s, residuals.csv, fit.json and fit.png to %s in %.1f s\n",
               fs::path(expr_path).filename().c_str(), a.out.c_str(), seconds_since(t_start));
   return 0;
@@ -280,7 +291,8 @@ void add_fit(CLI::App& app, std::function<void(std::function<int()>)> set_run) {
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--time-limit", a->time_limit_s,
-                  "Start no refinement solve after this many seconds [s]")
+                  "Start no refinement solve that would end after this many seconds from the "
+                  "start (judged by the slowest warm-started solve so far) [s]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_flag("--translation", a->translation,

@@ -20,6 +20,9 @@ using Clock = std::chrono::steady_clock;
 [[nodiscard]] double seconds_since(Clock::time_point t0);
 // Writes `text` to the file (binary), throwing sabiom::Error naming it when it cannot.
 void write_text(const std::string& path, const std::string& text);
+// `v` with `precision` digits after the point ("%.*f"); empty when not finite (a CSV cell left
+// blank, a measure that could not be made).
+[[nodiscard]] std::string fixed(double v, int precision = 4);
 
 // Options shared by the commands that build a face: --face, --landmarks, --scale, --subdivide.
 struct FaceArgs {

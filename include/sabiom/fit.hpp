@@ -10,12 +10,16 @@
 //      displacements add up. It may be built on a coarser tissue (level 0) than the fit's: it
 //      only has to point the way;
 //   2. a bounded Gauss-Newton fit (projected Newton on the free set, Tikhonov term) over the
-//      model, then refinement with full static solves at the fitted activations on the fit's
-//      tissue (each warm-started from the last): the model is shifted by the solve's misfit
-//      (defect correction) and its Jacobian corrected by Broyden updates (or, once settled, by
-//      finite differences of full solves), and fitted again, until the activations
-//      move less than a tolerance, the solve budget or the time limit is spent. The reported
-//      activations, pose and residuals are those of the last full solve.
+//      model, then refinement with full static solves on the fit's tissue (each warm-started
+//      from the last accepted one, stopped once the mouth points settle): a trust-region
+//      method on the full solves' own misfit, with the model as its local model, shifted by the
+//      last accepted solve's misfit (defect correction) and its Jacobian corrected by Broyden
+//      updates and replaced by finite differences of full solves (right after the first full
+//      solve, and again when the refinement settles far from there). It stops when the model's
+//      optimum lies within the tolerance of the last accepted solve, or when no step larger
+//      than the tolerance lowers the full solves' misfit (the trust region has shrunk below
+//      it); or when the solve budget or the time limit is spent. The reported activations,
+//      pose and residuals are those of the last accepted full solve.
 #pragma once
 
 #include <array>
@@ -36,7 +40,8 @@ namespace sabiom {
 [[nodiscard]] DynamicsOptions fit_dynamics();
 
 // One muscle's response: the mouth points' displacement from rest (normalised, as
-// mouth_shape) at the sampled activations, and the cubic through zero fitted to them.
+// mouth_shape) at the sampled activations, and the quadratic through zero and the
+// samples (the cubic coefficient is 0).
 struct MuscleResponse {
   std::string muscle;
   std::vector<double> levels;        // activations sampled
@@ -83,18 +88,35 @@ struct FitOptions {
   // Rig muscle indices to fit (the others stay at 0); empty: all.
   std::vector<int> muscles;
   double regularisation = 1e-6;  // Tikhonov weight on sum(a^2) [ed^2]
-  int max_solves = 5;            // full static solves in the refinement (0: the model alone)
-  double tolerance = 0.01;       // stop refining when no activation moves more than this
-  double time_limit_s = 100;     // no further solve once this much time has passed [s]
-  // Refinement Jacobian: false: the response model's, corrected by Broyden updates from the
-  // full solves (cheap); true: forward differences of full solves (step fd_step) at every
-  // refined point, one solve per fitted muscle (Gauss-Newton on the full solves; costly at
-  // level 1).
+  // Refinement steps: full static solves at the fitted activations, accepted or not (0: the
+  // model alone); the finite-difference solves for the Jacobian are not counted.
+  int max_solves = 12;
+  double tolerance = 0.01;  // settled when no activation would move more than this
+  // No solve that would end after this much time from the start, judged by the slowest
+  // warm-started solve so far (a finite-difference Jacobian is cut short there) [s].
+  double time_limit_s = 100;
+  // Refinement Jacobian: false: the response model's, corrected by Broyden updates and replaced
+  // by finite differences of full solves as fd_polish says; true: finite differences of full
+  // solves (step fd_step) at every accepted point, one solve per fitted muscle.
   bool fd_jacobian = false;
-  double fd_step = 0.05;
-  // When the refinement settles on the model's Jacobian, compute the full solves' one once and
-  // go on if the activations then move (if the time limit leaves room for m more solves).
+  double fd_step = 0.1;  // larger than the solves' settling noise over it (settle_ed / fd_step)
+  // The full solves' Jacobian by finite differences (one warm-started solve per fitted muscle):
+  // right after the first full solve (the response model's can be off by a factor 2: another
+  // subdivision level, muscles that interact), and again when the refinement settles more than
+  // fd_step away from where it was made, if the time limit leaves room.
   bool fd_polish = true;
+  double trust_radius = 0.25;  // the refinement's first trust radius (largest change) [-]
+  // Finite-difference solves run this many at a time (0: one per hardware thread), each on its
+  // own simulator (single-threaded solves).
+  int workers = 0;
+  // The full static solves: Newton iterations in chunks of `solve_chunk`, stopped when the
+  // residual force is below dynamics.newton_tolerance_n, when a chunk moves no mouth point by
+  // more than `settle_ed`, or after dynamics.newton_max_iterations per load step. (With skull
+  // contact the level-1 static Newton can stall at residuals of 0.01-0.4 N while the points no
+  // longer move: docs/PHOTOS.md.) Fewer than 5 per chunk stop too early: the static solve's
+  // damping, which lets a stalled Newton move again, restarts with every chunk.
+  int solve_chunk = 5;
+  double settle_ed = 1e-4;  // [ed]
   DynamicsOptions dynamics = fit_dynamics();
   Progress progress;
 };
@@ -110,10 +132,23 @@ struct FitResult {
   std::array<double, kMouthPoints> residual{};  // per point |simulated + translation - target|
   double rms = 0;                               // [ed]
   double model_rms = 0;                         // the model's own misfit at its fit [ed]
-  int solves = 0;                               // full static solves at fitted activations
-  int jacobian_solves = 0;                      // full static solves for the Jacobian (fd_jacobian)
-  bool converged = false;                       // activations settled within the tolerance
-  double worst_residual_n = 0;                  // of the static solves
+  // Per rig muscle (NaN for those not fitted, and without degrees of freedom): the standard
+  // error of the fitted activation, sigma sqrt(diag((J^T J + lambda I)^-1)) over all the
+  // unknowns (activations at a bound get the figure they would have off it), with J the
+  // refinement's final Jacobian (the full solves' where finite differences were made) and sigma
+  // the residual's standard deviation per coordinate, |r| / sqrt(2 x 20 - unknowns). With
+  // landmark noise alone (a projected simulation) sigma is the noise; for a photograph it is
+  // mostly the misfit the face cannot remove. Above about 0.3 the activation is not determined
+  // by the points (up to sigma / sqrt(lambda) where only the Tikhonov term holds it).
+  std::vector<double> standard_error;
+  double sigma = 0;             // that sigma [ed]
+  int solves = 0;               // full static solves at fitted activations (accepted or not)
+  int accepted = 0;             // of which accepted (lowered the full solves' misfit)
+  int jacobian_solves = 0;      // full static solves for the Jacobian (finite differences)
+  int newton_iterations = 0;    // of all the full static solves
+  bool converged = false;       // activations settled within the tolerance
+  std::string stop;             // why the refinement stopped, in words
+  double worst_residual_n = 0;  // of the static solves
   double fit_s = 0, refine_s = 0;
 };
 
