@@ -30,7 +30,8 @@ PACKAGES=(build-essential cmake ninja-build pkg-config git ca-certificates
   libgtest-dev libgmock-dev libbenchmark-dev clang-format
   libpng-dev libepoxy-dev libegl-dev libegl1 libgl1-mesa-dri
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
-  libdlib-dev libdlib-data libjpeg-dev libblas-dev liblapack-dev libsqlite3-dev python3-skimage
+  libdlib-dev libdlib-data libjpeg-dev libblas-dev liblapack-dev libopenblas0-serial
+  libsqlite3-dev python3-skimage
   chromium fonts-dejavu-core
   libglfw3-dev libimgui-dev libgl1 libglx-mesa0 xvfb xauth)
 

@@ -90,7 +90,11 @@ struct ReducedMatrix {
 
 struct Simulator::Impl {
   using SpMat = Eigen::SparseMatrix<double>;
-  Eigen::CholmodSimplicialLLT<SpMat, Eigen::Lower> llt, llt_static;
+  // Supernodal: its dense blocks go through BLAS/LAPACK, which scripts/setup.sh makes OpenBLAS
+  // (libopenblas0-serial: single-threaded, so deterministic). With it, a back-substitution at
+  // level 1 takes 1.4 ms instead of 1.9 (simplicial) and a static apex solve ~25 % less; with
+  // Debian's reference BLAS the supernodal factor is slower than the simplicial one.
+  Eigen::CholmodSupernodalLLT<SpMat, Eigen::Lower> llt, llt_static;
   std::unique_ptr<BlockJacobian> jx, jv;
   std::unique_ptr<ReducedMatrix> system;
   // Constant matrix: the lip contact enters as a low-rank update (Woodbury) over the pairs in
