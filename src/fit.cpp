@@ -464,6 +464,20 @@ FitResult fit_activations(std::shared_ptr<const Tissue> tissue, const Rig& rig,
     const auto tj = Clock::now();
     while (static_cast<int>(fd_sims.size()) + 1 < workers)
       fd_sims.push_back(std::make_unique<Simulator>(sim_model));
+    // The muscles held firmly at a bound keep the model's column: a column off by a factor 2
+    // does not turn their gradient around.
+    std::vector<int> cols;
+    {
+      Eigen::VectorXd r;
+      Eigen::MatrixXd J;
+      eval(x, r, J);
+      for (int j = 0; j < m; ++j) {
+        const double g = J.col(j).dot(r), h = J.col(j).squaredNorm() + options.regularisation;
+        const double push = x[j] <= 1e-9 ? g / h : x[j] >= 1 - 1e-9 ? -g / h : 0.0;
+        if (options.fd_jacobian || !(push > options.fd_held_push)) cols.push_back(j);
+      }
+    }
+    const int nc = static_cast<int>(cols.size());
     std::vector<Vec40> yh(m);
     std::vector<double> dh(m, 0.0);
     std::vector<Settled> stats(m);
@@ -472,7 +486,8 @@ FitResult fit_activations(std::shared_ptr<const Tissue> tissue, const Rig& rig,
     std::mutex mutex;  // warm_solve_s and the first error
     std::exception_ptr error;
     auto work = [&](Simulator& on) {
-      for (int j = next++; j < m; j = next++) {
+      for (int q = next++; q < nc; q = next++) {
+        const int j = cols[q];
         {
           std::lock_guard<std::mutex> lock(mutex);
           if (error || seconds_since(t0) + warm_solve_s > options.time_limit_s) return;
@@ -511,9 +526,10 @@ FitResult fit_activations(std::shared_ptr<const Tissue> tissue, const Rig& rig,
     }
     x_fd = x;
     say("full-solve Jacobian: " + std::to_string(done) + " solves" +
-        (done < m ? " (time limit: the model's columns kept for the other " +
-                        std::to_string(m - done) + ")"
-                  : std::string()) +
+        (nc < m ? ", " + std::to_string(m - nc) + " muscles held at a bound keep the model's"
+                : std::string()) +
+        (done < nc ? " (time limit: " + std::to_string(nc - done) + " more kept the model's)"
+                   : std::string()) +
         ", " + std::to_string(workers) + " at a time, " + fmt(seconds_since(tj), 1) + " s");
   };
   // Whether a finite-difference Jacobian is worth making now: none yet, or (`moved`) the

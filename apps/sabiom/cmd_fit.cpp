@@ -40,8 +40,9 @@ struct FitArgs {
   std::string muscles = "all";
   std::string name;
   int model_level = 0;
+  int workers = kFitWorkers;
   double regularisation = 1e-6;
-  int max_solves = 12;
+  int max_solves = 30;
   double time_limit_s = 100;
   bool translation = false, no_translation = false;
   bool fd_jacobian = false;
@@ -116,8 +117,8 @@ int run_fit(const FitArgs& a) {
   }
   progress("response model: " + std::to_string(muscles.size()) +
            " muscles, two static solves each (activation 0.5 from rest, then 1)");
-  const ResponseModel model =
-      build_response_model(model_tissue, model_rig, model_muscles, fit_dynamics(), progress);
+  const ResponseModel model = build_response_model(model_tissue, model_rig, model_muscles,
+                                                   fit_dynamics(), progress, a.workers);
   progress("response model built in " + fixed(model.build_s, 1) + " s");
 
   FitTarget target;
@@ -130,6 +131,7 @@ int run_fit(const FitArgs& a) {
   fo.max_solves = a.max_solves;
   fo.time_limit_s = std::max(0.0, a.time_limit_s - seconds_since(t_start));
   fo.fd_jacobian = a.fd_jacobian;
+  fo.workers = a.workers;
   fo.progress = progress;
   progress("fitting " + std::to_string(muscles.size()) + " activations in [0, 1]" +
            (target.neutral ? " to the change from the neutral photograph"
@@ -281,6 +283,12 @@ void add_fit(CLI::App& app, std::function<void(std::function<int()>)> set_run) {
   cmd->add_option("--model-level", a->model_level,
                   "Subdivision level of the response model's tissue (the refinement's full "
                   "solves use --subdivide)")
+      ->capture_default_str();
+  cmd->add_option("--workers", a->workers,
+                  "Static solves at a time for the response model and the finite-difference "
+                  "Jacobian (0: one per hardware thread); more than one needs a thread-safe BLAS "
+                  "(docs/PHOTOS.md)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--regularisation", a->regularisation,
                   "Tikhonov weight on the sum of squared activations [ed^2]")

@@ -5,7 +5,7 @@
 // The static equilibrium solve is the forward model, and it costs seconds per solve at level 1,
 // so the fit runs in two stages:
 //   1. a response model: per muscle, static solves at activation 0.5 (from rest) and 1 (from
-//      0.5), the muscles two at a time; each muscle's displacement of each point is the
+//      0.5), one muscle at a time by default; each muscle's displacement of each point is the
 //      quadratic in its activation through zero and the two samples, and the muscles'
 //      displacements add up. It may be built on a coarser tissue (level 0) than the fit's: it
 //      only has to point the way;
@@ -63,13 +63,21 @@ struct ResponseModel {
 
 using Progress = std::function<void(const std::string&)>;
 
+// Concurrent static solves (several Simulators on several threads) need a BLAS that may be
+// called from several threads at once under CHOLMOD's supernodal factorisation: Debian's
+// libopenblas0-serial may not (concurrent factorisations then fail as "not positive
+// definite"); its pthread and openmp builds and the reference BLAS may. So the fit's solves run
+// one at a time unless `workers` says otherwise.
+inline constexpr int kFitWorkers = 1;
+
 // Builds the response of the rig muscles `muscles` (indices) on `tissue`, `workers` muscles at
-// a time (0: one per hardware thread; each solve then single-threaded). Throws sabiom::Error
-// for an index out of range, SimulationError when a solve fails.
+// a time (0: one per hardware thread; each solve then single-threaded; see kFitWorkers). Throws
+// sabiom::Error for an index out of range, SimulationError when a solve fails.
 [[nodiscard]] ResponseModel build_response_model(std::shared_ptr<const Tissue> tissue,
                                                  const Rig& rig, const std::vector<int>& muscles,
                                                  const DynamicsOptions& dynamics = fit_dynamics(),
-                                                 const Progress& progress = {}, int workers = 0);
+                                                 const Progress& progress = {},
+                                                 int workers = kFitWorkers);
 
 // What to match.
 struct FitTarget {
@@ -90,7 +98,7 @@ struct FitOptions {
   double regularisation = 1e-6;  // Tikhonov weight on sum(a^2) [ed^2]
   // Refinement steps: full static solves at the fitted activations, accepted or not (0: the
   // model alone); the finite-difference solves for the Jacobian are not counted.
-  int max_solves = 12;
+  int max_solves = 30;
   double tolerance = 0.01;  // settled when no activation would move more than this
   // No solve that would end after this much time from the start, judged by the slowest
   // warm-started solve so far (a finite-difference Jacobian is cut short there) [s].
@@ -105,10 +113,14 @@ struct FitOptions {
   // subdivision level, muscles that interact), and again when the refinement settles more than
   // fd_step away from where it was made, if the time limit leaves room.
   bool fd_polish = true;
+  // Muscles at a bound whose gradient (on the model's Jacobian) would push them by more than
+  // this beyond it (the one-variable Newton step) keep the model's column: a column off by a
+  // factor 2 does not turn that around, and each column costs a full solve.
+  double fd_held_push = 0.25;
   double trust_radius = 0.25;  // the refinement's first trust radius (largest change) [-]
   // Finite-difference solves run this many at a time (0: one per hardware thread), each on its
-  // own simulator (single-threaded solves).
-  int workers = 0;
+  // own simulator (single-threaded solves; see kFitWorkers).
+  int workers = kFitWorkers;
   // The full static solves: Newton iterations in chunks of `solve_chunk`, stopped when the
   // residual force is below dynamics.newton_tolerance_n, when a chunk moves no mouth point by
   // more than `settle_ed`, or after dynamics.newton_max_iterations per load step. (With skull
