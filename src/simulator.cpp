@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <mutex>
 #include <sabiom/forces.hpp>
 #include <sabiom/simulator.hpp>
 #include <sstream>
@@ -87,6 +88,17 @@ struct ReducedMatrix {
     for (std::size_t q = 0; q < diag.size(); ++q) val[diag[q]] += d[static_cast<int>(q)];
   }
 };
+
+// Debian's single-threaded OpenBLAS (libopenblas0-serial) is not safe to call from several threads
+// at once (concurrent supernodal factorisations then fail as "not positive definite"): every call
+// into the factor goes through this lock, so simulators may run on several threads (the fit's
+// workers). The factor's work is then serialised; the force loops are not.
+namespace {
+std::mutex& factor_mutex() {
+  static std::mutex m;
+  return m;
+}
+}  // namespace
 
 struct Simulator::Impl {
   using SpMat = Eigen::SparseMatrix<double>;
@@ -434,10 +446,14 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       llt.cholmod().nmethods = 2;
       llt.cholmod().method[0].ordering = CHOLMOD_AMD;
       llt.cholmod().method[1].ordering = CHOLMOD_NESDIS;
+      const std::lock_guard lock(factor_mutex());
       llt.analyzePattern(A);
       analysed = true;
     }
-    llt.factorize(A);
+    {
+      const std::lock_guard lock(factor_mutex());
+      llt.factorize(A);
+    }
     if (llt.info() != Eigen::Success) {
       throw SimulationError("sparse Cholesky factorisation failed at step " +
                                 std::to_string(next.step) + " (t = " + std::to_string(next.time_s) +
@@ -477,6 +493,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       const auto [a, b] = m.lip_pairs[k];
       if (m.free_index[a] >= 0) u.segment<3>(3 * m.free_index[a]) = m.lip_normal[k];
       if (m.free_index[b] >= 0) u.segment<3>(3 * m.free_index[b]) = -m.lip_normal[k];
+      const std::lock_guard lock(factor_mutex());
       z = impl_->llt.solve(u);
     }
     const int na = static_cast<int>(active.size());
@@ -513,7 +530,10 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     Eigen::VectorXd dx;
     {
       Timer tm(profile_.solve_s);
-      dx = (inertia ? impl_->llt : impl_->llt_static).solve(-rf);
+      {
+        const std::lock_guard lock(factor_mutex());
+        dx = (inertia ? impl_->llt : impl_->llt_static).solve(-rf);
+      }
       if (constant) add_contact_correction(x, dx);
     }
     stats.step_m = 0;

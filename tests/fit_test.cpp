@@ -159,6 +159,25 @@ TEST(FitRoundTrip, Disgust) {
   round_trip("disgust");
 }
 
+// Static solves on several threads at once (the response model's workers) give the same result,
+// bit for bit, as one at a time: the simulator serialises its calls into the factor, which
+// Debian's single-threaded OpenBLAS does not allow concurrently.
+TEST(FitResponseModel, TwoWorkersGiveTheSameModelAsOne) {
+  const Level0& L = level0();
+  const std::vector<int> muscles = {L.rig.find("zygomaticus_major.L"),
+                                    L.rig.find("zygomaticus_major.R")};
+  const ResponseModel one = build_response_model(L.tissue, L.rig, muscles, fit_dynamics(), {}, 1);
+  const ResponseModel two = build_response_model(L.tissue, L.rig, muscles, fit_dynamics(), {}, 2);
+  ASSERT_EQ(one.muscles.size(), two.muscles.size());
+  for (std::size_t k = 0; k < one.muscles.size(); ++k) {
+    ASSERT_EQ(one.muscles[k].samples.size(), two.muscles[k].samples.size());
+    for (std::size_t s = 0; s < one.muscles[k].samples.size(); ++s)
+      for (int p = 0; p < kMouthPoints; ++p)
+        EXPECT_EQ(one.muscles[k].samples[s][p], two.muscles[k].samples[s][p]) << k << " " << s;
+    EXPECT_GT(one.muscles[k].displacement(1.0).norm(), 0);
+  }
+}
+
 TEST(FitErrors, NameWhatIsWrong) {
   const Level0& L = level0();
   ResponseModel empty;

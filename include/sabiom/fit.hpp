@@ -63,11 +63,12 @@ struct ResponseModel {
 
 using Progress = std::function<void(const std::string&)>;
 
-// Concurrent static solves (several Simulators on several threads) need a BLAS that may be
-// called from several threads at once under CHOLMOD's supernodal factorisation: Debian's
-// libopenblas0-serial may not (concurrent factorisations then fail as "not positive
-// definite"); its pthread and openmp builds and the reference BLAS may. So the fit's solves run
-// one at a time unless `workers` says otherwise.
+// Concurrent static solves (several Simulators on several threads): Debian's libopenblas0-serial,
+// which CHOLMOD's supernodal factor calls, may not be called from several threads at once
+// (concurrent factorisations failed as "not positive definite"), so the simulator serialises its
+// factor calls (factorisations and back-substitutions) under one lock. Several workers are safe
+// but only their force evaluations run in parallel: the fit's solves run one at a time unless
+// `workers` says otherwise.
 inline constexpr int kFitWorkers = 1;
 
 // Builds the response of the rig muscles `muscles` (indices) on `tissue`, `workers` muscles at
