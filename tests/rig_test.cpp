@@ -416,7 +416,8 @@ TEST(RigFile, SphincterAlongContoursAndTowardAnAxis) {
                         "axis": [61, 0], "centre": {"landmarks": [13, 14]},
                         "ring_axis": [0, 0, 1], "protrusion": 0.3)"),
       "axis.json");
-  const Muscle& a = build_rig(*face_tissue(0), axis).muscles.at(0);
+  const Rig axis_rig = build_rig(*face_tissue(0), axis);
+  const Muscle& a = axis_rig.muscles.at(0);
   EXPECT_TRUE(a.load.toward_point);
   EXPECT_NEAR((a.load.axis - Vec3::UnitZ()).norm(), 0, 1e-12);
   EXPECT_EQ(a.load.protrusion, 0.3);
