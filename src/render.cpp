@@ -559,41 +559,34 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
     if (!cavity.triangles.empty()) scene.meshes.insert(scene.meshes.begin(), std::move(cavity));
   }
   if (muscles) {
+    std::optional<Eigen::Vector4d> keep;   // only on the cut-away side: elsewhere they would
+    if (cut == Cutaway::Clip && L.skin) {  // poke through the skin
+      keep = Eigen::Vector4d::Zero();
+      *keep << into, -into.dot(camera.target);
+    }
     for (std::size_t k = 0; k < rig->muscles.size(); ++k) {
       const Muscle& mu = rig->muscles[k];
-      if (!mu.contours.empty()) {
-        // Fibres along the lips: the middle contour, as a chain of thin cylinders on the
-        // fascia surface.
-        const std::vector<int>& path = mu.contours[mu.contours.size() / 2];
-        for (std::size_t q = 1; q < path.size(); ++q) {
-          SceneCylinder c;
-          c.muscle = static_cast<int>(k);
-          c.a = x.segment<3>(3 * t.node(Surface::Fascia, path[q - 1]));
-          c.b = x.segment<3>(3 * t.node(Surface::Fascia, path[q]));
-          c.radius_m = o.muscle_radius_scale * 0.5 * mu.thickness_m;
-          c.colour = activation_colour(activations ? (*activations)[k] : 0.0);
-          if (cut == Cutaway::Clip && L.skin) {
-            Eigen::Vector4d keep;
-            keep << into, -into.dot(camera.target);
-            c.clip_plane = keep;
-          }
-          scene.cylinders.push_back(c);
-        }
+      auto add = [&](const Vec3& a, const Vec3& b, double radius_m) {
+        SceneCylinder c;
+        c.muscle = static_cast<int>(k);
+        c.a = a;
+        c.b = b;
+        c.radius_m = o.muscle_radius_scale * radius_m;
+        c.colour = activation_colour(activations ? (*activations)[k] : 0.0);
+        c.clip_plane = keep;
+        scene.cylinders.push_back(c);
+      };
+      if (mu.contours.empty()) {
+        add(mu.a + anchor_shift(t, x, mu.a, mu.a_vertices),
+            mu.b + anchor_shift(t, x, mu.b, mu.b_vertices),
+            mu.radius_m > 0 ? mu.radius_m : 0.5 * mu.width_m);
         continue;
       }
-      SceneCylinder c;
-      c.muscle = static_cast<int>(k);
-      c.a = mu.a + anchor_shift(t, x, mu.a, mu.a_vertices);
-      c.b = mu.b + anchor_shift(t, x, mu.b, mu.b_vertices);
-      c.radius_m = o.muscle_radius_scale * (mu.radius_m > 0 ? mu.radius_m : 0.5 * mu.width_m);
-      c.colour = activation_colour(activations ? (*activations)[k] : 0.0);
-      if (cut == Cutaway::Clip && L.skin) {
-        // Only on the cut-away side: elsewhere they would poke through the skin.
-        Eigen::Vector4d keep;
-        keep << into, -into.dot(camera.target);
-        c.clip_plane = keep;
-      }
-      scene.cylinders.push_back(c);
+      // Fibres along the lips: the middle contour, as a chain of thin cylinders on the fascia.
+      const std::vector<int>& path = mu.contours[mu.contours.size() / 2];
+      for (std::size_t q = 1; q < path.size(); ++q)
+        add(x.segment<3>(3 * t.node(Surface::Fascia, path[q - 1])),
+            x.segment<3>(3 * t.node(Surface::Fascia, path[q])), 0.5 * mu.thickness_m);
     }
   }
   return scene;
