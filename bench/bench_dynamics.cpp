@@ -54,9 +54,7 @@ void BM_Forces(benchmark::State& st) {
   for (auto _ : st) {
     f.setZero();
     ForceOutput out{&f, nullptr, nullptr, false};
-    add_spring_forces(m, s.x, out);
-    add_volume_forces(m, s.x, out);
-    add_restoration_forces(m, s.x, out);
+    add_tissue_forces(m, s.x, out);
     add_muscle_forces(m, s.x, {1.0}, out);
     benchmark::DoNotOptimize(f.data());
   }

@@ -69,6 +69,9 @@ BlockJacobian::BlockJacobian(const Model& m) {
   for (const auto& [u, l] : m.lip_pairs) couple(u, l);
   for (const MuscleLoad& mu : m.muscles())
     for (const auto& [i, j] : mu.segments) couple(i, j);
+  for (std::size_t st = 0; st + 1 < m.bend_start.size(); ++st)
+    for (int a = m.bend_start[st]; a < m.bend_start[st + 1]; ++a)
+      for (int b = a + 1; b < m.bend_start[st + 1]; ++b) couple(m.bend_node[a], m.bend_node[b]);
   row_start.assign(N + 1, 0);
   for (int i = 0; i < N; ++i) {
     auto& r = adj[i];
@@ -409,6 +412,26 @@ void add_lip_tie_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput ou
   if (out.energy) *out.energy += energy;
 }
 
+void add_lip_bending_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  double energy = 0;
+  const bool jac = wants_jacobian(out);
+  for (std::size_t st = 0; st < m.bend_stiffness.size(); ++st) {
+    const int b = m.bend_start[st], e = m.bend_start[st + 1];
+    const double k = m.bend_stiffness[st];
+    Vec3 d = -m.bend_rest[st];
+    for (int a = b; a < e; ++a) d += m.bend_coef[a] * node(x, m.bend_node[a]);
+    energy += 0.5 * k * d.squaredNorm();
+    for (int a = b; a < e; ++a) out.force->segment<3>(3 * m.bend_node[a]) -= k * m.bend_coef[a] * d;
+    if (jac) {
+      for (int a = b; a < e; ++a)
+        for (int c = b; c < e; ++c)
+          add_block(out, m.bend_node[a], m.bend_node[c],
+                    Mat3::Identity() * (-k * m.bend_coef[a] * m.bend_coef[c]));
+    }
+  }
+  if (out.energy) *out.energy += energy;
+}
+
 void add_skull_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
   if (!m.options().skull) return;
   const Tissue& t = m.tissue();
@@ -490,15 +513,20 @@ int project_constraints(const Model& m, Eigen::VectorXd& x, Eigen::VectorXd* v, 
   return moved;
 }
 
+void add_tissue_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  add_spring_forces(m, x, out);
+  add_volume_forces(m, x, out);
+  add_restoration_forces(m, x, out);
+  add_lip_tie_forces(m, x, out);
+  add_lip_bending_forces(m, x, out);
+}
+
 double potential_energy(const Model& m, const Eigen::VectorXd& x) {
   Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
   double e = 0;
   ForceOutput out{&f, &e, nullptr, false};
-  add_spring_forces(m, x, out);
-  add_volume_forces(m, x, out);
-  add_restoration_forces(m, x, out);
+  add_tissue_forces(m, x, out);
   add_lip_contact_forces(m, x, out);
-  add_lip_tie_forces(m, x, out);
   add_skull_contact_forces(m, x, out);
   return e;
 }

@@ -58,6 +58,9 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   check(o.skull_contact_factor > 0, "skull_contact_factor", o.skull_contact_factor, "must be > 0");
   check(o.lip_contact_factor > 0, "lip_contact_factor", o.lip_contact_factor, "must be > 0");
   check(o.lip_tie_factor >= 0, "lip_tie_factor", o.lip_tie_factor, "must be >= 0");
+  check(o.lip_bending_factor >= 0, "lip_bending_factor", o.lip_bending_factor, "must be >= 0");
+  check(o.lip_bending_corner_radius_m >= 0, "lip_bending_corner_radius_m",
+        o.lip_bending_corner_radius_m, "must be >= 0");
   check(o.threads >= 0, "threads", o.threads, "must be >= 0 (0: all cores)");
   check(o.newton_tolerance_n > 0, "newton_tolerance_n", o.newton_tolerance_n, "must be > 0");
   check(o.newton_step_tolerance_m >= 0, "newton_step_tolerance_m", o.newton_step_tolerance_m,
@@ -228,6 +231,66 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   lip_tie_stiffness.assign(lip_seam_pairs, 0.0);
   for (std::size_t k = 0; k < lip_seam_pairs; ++k)
     lip_tie_stiffness[k] = o.lip_tie_factor * lip_stiffness[k] / o.lip_contact_factor;
+
+  // Lip bending stencils: the umbrella Laplacian of each red-lip vertex, on the skin and the
+  // fascia, except around the inner mouth corners; a vertex on the mouth opening (the seam copies)
+  // takes its two neighbours along the opening instead (the lip line's own curvature).
+  if (o.lip_bending_factor > 0 && t.face.lip.size() == static_cast<std::size_t>(t.n)) {
+    const Topology& topo = t.topology;
+    auto boundary_edge = [&](int a, int b) {
+      const Edge e{std::min(a, b), std::max(a, b)};
+      const auto it = std::lower_bound(topo.edges.begin(), topo.edges.end(), e);
+      return it != topo.edges.end() && *it == e &&
+             topo.edge_tri_count[it - topo.edges.begin()] == 1;
+    };
+    std::vector<int> corners;  // the inner mouth corners: shared by both lips, on the opening
+    for (int v = 0; v < t.n; ++v)
+      if (t.face.lip[v] == LipPart::Corner && topo.on_boundary[v]) corners.push_back(v);
+    for (const Surface surf : {Surface::Skin, Surface::Fascia}) {
+      const SpringKind edge_kind =
+          surf == Surface::Skin ? SpringKind::SkinEdge : SpringKind::FasciaEdge;
+      for (int v = 0; v < t.n; ++v) {
+        if (t.face.lip[v] == LipPart::None) continue;
+        bool commissure = false;
+        for (int c : corners)
+          commissure |= (t.rest[v] - t.rest[c]).norm() < o.lip_bending_corner_radius_m;
+        if (commissure) continue;
+        std::vector<int> ring;
+        if (topo.on_boundary[v]) {
+          for (int w : topo.neighbours[v])
+            if (boundary_edge(v, w)) ring.push_back(w);
+          if (ring.size() != 2) continue;  // not on a simple boundary curve
+        } else {
+          ring = topo.neighbours[v];
+        }
+        if (ring.empty()) continue;
+        const int centre = t.node(surf, v);
+        double sum = 0;
+        int cnt = 0;
+        for (int e = incidence_start[centre]; e < incidence_start[centre + 1]; ++e) {
+          const Spring& sp = t.springs[incidence_spring[e]];
+          if (sp.kind == edge_kind) {
+            sum += sp.stiffness;
+            ++cnt;
+          }
+        }
+        if (cnt == 0) continue;
+        const double w = 1.0 / static_cast<double>(ring.size());
+        Vec3 rest = -t.rest[centre];
+        bend_node.push_back(centre);
+        bend_coef.push_back(-1.0);
+        for (int q : ring) {
+          const int nq = t.node(surf, q);
+          bend_node.push_back(nq);
+          bend_coef.push_back(w);
+          rest += w * t.rest[nq];
+        }
+        bend_start.push_back(static_cast<int>(bend_node.size()));
+        bend_rest.push_back(rest);
+        bend_stiffness.push_back(o.lip_bending_factor * sum / cnt);
+      }
+    }
+  }
 
   skull_stiffness.assign(N, 0.0);
   for (int i = 0; i < N; ++i) {

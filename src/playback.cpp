@@ -46,6 +46,13 @@ double explicit_time_step(const Model& m) {
       k[m.lip_pairs[q].second] += m.lip_tie_stiffness[q];
     }
   }
+  // Lip bending (add_lip_bending_forces): Gershgorin bound k |c_a| sum_b |c_b| per node.
+  for (std::size_t st = 0; st < m.bend_stiffness.size(); ++st) {
+    double l1 = 0;
+    for (int a = m.bend_start[st]; a < m.bend_start[st + 1]; ++a) l1 += std::abs(m.bend_coef[a]);
+    for (int a = m.bend_start[st]; a < m.bend_start[st + 1]; ++a)
+      k[m.bend_node[a]] += m.bend_stiffness[st] * std::abs(m.bend_coef[a]) * l1;
+  }
   double dt = 1e-3;
   for (int i = 0; i < t.num_nodes(); ++i) {
     if (t.fixed[i] || k[i] <= 0) continue;

@@ -136,12 +136,9 @@ void forces(Ctx& c, const Eigen::VectorXd& x, const std::vector<double>& F, Eige
   Timer t(c.prof.forces_s);
   f.setZero(x.size());
   ForceOutput out{&f, nullptr, jac, true};
-  add_spring_forces(c.m, x, out);
-  add_volume_forces(c.m, x, out);
-  add_restoration_forces(c.m, x, out);
+  add_tissue_forces(c.m, x, out);
   add_muscle_forces(c.m, x, F, out);
   add_lip_contact_forces(c.m, x, out);
-  add_lip_tie_forces(c.m, x, out);
 }
 
 // Removes from the residual the part that active constraints carry (contact reactions).
@@ -363,12 +360,9 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       Timer tm(profile_.forces_s);
       f.setZero(3 * N);
       ForceOutput out{&f, &e, nullptr, false};
-      add_spring_forces(m, x, out);
-      add_volume_forces(m, x, out);
-      add_restoration_forces(m, x, out);
+      add_tissue_forces(m, x, out);
       add_muscle_forces(m, x, F, out);
       add_lip_contact_forces(m, x, out);
-      add_lip_tie_forces(m, x, out);
       if (inertia) {
         const Eigen::VectorXd vnew = (x - state.x) / h;
         ForceOutput damp{&f, nullptr, nullptr, false};
@@ -408,10 +402,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       Eigen::VectorXd ftmp = Eigen::VectorXd::Zero(3 * N);
       ForceOutput out{&ftmp, nullptr, nullptr, true, constant, &kx};
       const Eigen::VectorXd x = constant ? rest_state(m).x : x_at;
-      add_spring_forces(m, x, out);
-      add_volume_forces(m, x, out);
-      add_restoration_forces(m, x, out);
-      add_lip_tie_forces(m, x, out);
+      add_tissue_forces(m, x, out);
       if (!constant) {  // not in the constant matrix (contact: a low-rank update, below)
         add_muscle_forces(m, x, F, out);
         add_lip_contact_forces(m, x, out);

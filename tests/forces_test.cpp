@@ -125,6 +125,41 @@ TEST_F(ForcesTest, LipTieJacobianAndEnergy) {
   EXPECT_EQ(model(o)->lip_tie_stiffness[0], 0);
 }
 
+TEST_F(ForcesTest, LipBendingJacobianAndEnergy) {
+  auto m = model();
+  ASSERT_GT(m->bend_stiffness.size(), 0u) << "the red lip has bending stencils";
+  // Skin and fascia stencils over every red-lip vertex; the coefficients annihilate translations.
+  int lip_vertices = 0;
+  for (LipPart p : m->tissue().face.lip) lip_vertices += p != LipPart::None;
+  EXPECT_GE(m->bend_stiffness.size(), static_cast<std::size_t>(lip_vertices));
+  for (std::size_t s = 0; s < m->bend_stiffness.size(); ++s) {
+    double sum = 0;
+    for (int a = m->bend_start[s]; a < m->bend_start[s + 1]; ++a) sum += m->bend_coef[a];
+    EXPECT_NEAR(sum, 0, 1e-12);
+    EXPECT_GT(m->bend_stiffness[s], 0);
+  }
+  check_jacobian(*m, deformed(*m, 3e-4), add_lip_bending_forces, "lip bending");
+  auto energy = [&](const Eigen::VectorXd& xx) {
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(xx.size());
+    double e = 0;
+    add_lip_bending_forces(*m, xx, ForceOutput{&f, &e, nullptr, false});
+    return e;
+  };
+  Eigen::VectorXd rest = rest_state(*m).x, moved = rest, bump = rest;
+  for (int i = 0; i < m->num_nodes(); ++i) moved.segment<3>(3 * i) += Vec3(1e-3, -2e-3, 5e-4);
+  EXPECT_NEAR(energy(rest), 0, 1e-18);
+  EXPECT_NEAR(energy(moved), 0, 1e-15) << "a translation costs nothing";
+  // One lip node pushed out alone (the finest crease) costs k (1 + 1/deg) per unit^2 at least.
+  const int centre = m->bend_node[m->bend_start[0]];
+  bump.segment<3>(3 * centre) += Vec3(0, 0, 1e-4);
+  EXPECT_GE(energy(bump), 0.5 * m->bend_stiffness[0] * 1e-8);
+  DynamicsOptions o;
+  o.lip_bending_factor = 0;
+  EXPECT_TRUE(model(o)->bend_stiffness.empty());
+  o.lip_bending_factor = -1;
+  EXPECT_THROW(model(o), Error);
+}
+
 TEST_F(ForcesTest, RestorationJacobian) {
   auto m = model();
   check_jacobian(*m, deformed(*m, 3e-4), add_restoration_forces, "restoration");
@@ -248,8 +283,8 @@ TEST_F(ForcesTest, DampingJacobianInVelocity) {
 }
 
 TEST_F(ForcesTest, GradientFormIsTheEnergyGradient) {
-  // The spring, volume (gradient form) and restoration forces are minus the gradient of the
-  // energy they report.
+  // The tissue forces (springs, volume in its gradient form, restoration, lip tie and bending)
+  // and the lip contact are minus the gradient of the energy they report.
   DynamicsOptions o;
   o.volume_muscle = true;
   auto m = model(o);
@@ -257,11 +292,8 @@ TEST_F(ForcesTest, GradientFormIsTheEnergyGradient) {
   Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
   double e = 0;
   ForceOutput out{&f, &e, nullptr, false};
-  add_spring_forces(*m, x, out);
-  add_volume_forces(*m, x, out);
-  add_restoration_forces(*m, x, out);
+  add_tissue_forces(*m, x, out);
   add_lip_contact_forces(*m, x, out);
-  add_lip_tie_forces(*m, x, out);
   std::mt19937 rng(11);
   Eigen::VectorXd dir = Eigen::VectorXd::Zero(x.size());
   std::normal_distribution<double> g(0, 1);
@@ -294,6 +326,7 @@ TEST_F(ForcesTest, BlockJacobianHoldsTheSameMatrixAsTheTriplets) {
     add_muscle_forces(*m, x, F, out);
     add_lip_contact_forces(*m, x, out);
     add_lip_tie_forces(*m, x, out);
+    add_lip_bending_forces(*m, x, out);
     add_damping_forces(*m, x, x - rest_state(*m).x, out);
     const int n = static_cast<int>(x.size());
     Eigen::SparseMatrix<double> J(n, n), B(n, n);

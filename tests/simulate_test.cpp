@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -296,29 +297,93 @@ TEST(Expressions, DisgustAsymmetric) {
   EXPECT_GT(a.m.opening_left_change_mm, a.m.opening_right_change_mm);
 }
 
-TEST(Expressions, KissProtrudedAndClosed) {
+// Largest distance between the two copies of a seam pair (the upper and lower lip, coincident at
+// rest) [mm].
+double largest_seam_gap_mm(const Tissue& t, const Eigen::VectorXd& x) {
+  double gap = 0;
+  for (const auto& [u, l] : t.face.seam_pairs)
+    gap = std::max(gap, (x.segment<3>(3 * u) - x.segment<3>(3 * l)).norm() * 1e3);
+  return gap;
+}
+
+struct LipCreases {
+  double worst_deg = 0;  // largest change of a dihedral angle from rest
+  int creased = 0;       // edges whose dihedral angle changed by more than 60 degrees
+  int flipped = 0;       // triangles turned over
+};
+
+// The red lip's skin away from the commissures (4 mm around the inner mouth corners 78 and 308).
+LipCreases red_lip_creases(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorXd& rest) {
+  auto normal = [&](const Eigen::VectorXd& p, int tri) {
+    const Tri& v = t.triangles[tri];
+    const Vec3 p0 = p.segment<3>(3 * v[0]);
+    return Vec3((p.segment<3>(3 * v[1]) - p0).cross(p.segment<3>(3 * v[2]) - p0).normalized());
+  };
+  auto away_from_corners = [&](int v) {
+    for (int corner : {78, 308})
+      if ((t.rest[v] - t.rest[corner]).norm() < 4e-3) return false;
+    return true;
+  };
+  LipCreases c;
+  std::map<std::pair<int, int>, std::vector<int>> by_edge;  // red-lip triangles per skin edge
+  for (int k = 0; k < static_cast<int>(t.triangles.size()); ++k) {
+    const Tri& tri = t.triangles[k];
+    const bool red = t.face.lip[tri[0]] != LipPart::None || t.face.lip[tri[1]] != LipPart::None ||
+                     t.face.lip[tri[2]] != LipPart::None;
+    if (!red || !away_from_corners(tri[0]) || !away_from_corners(tri[1]) ||
+        !away_from_corners(tri[2]))
+      continue;
+    if (normal(x, k).dot(normal(rest, k)) < 0) ++c.flipped;
+    for (int e = 0; e < 3; ++e) {
+      const int i = tri[e], j = tri[(e + 1) % 3];
+      by_edge[{std::min(i, j), std::max(i, j)}].push_back(k);
+    }
+  }
+  for (const auto& [edge, tris] : by_edge) {
+    if (tris.size() != 2) continue;
+    auto dihedral = [&](const Eigen::VectorXd& p) {
+      const double cosine = normal(p, tris[0]).dot(normal(p, tris[1]));
+      return std::acos(std::clamp(cosine, -1.0, 1.0)) * 180.0 / M_PI;
+    };
+    const double change = std::abs(dihedral(x) - dihedral(rest));
+    c.worst_deg = std::max(c.worst_deg, change);
+    if (change > 60.0) ++c.creased;
+  }
+  return c;
+}
+
+// The kiss (one simulation, three properties: each ctest process simulates it anew).
+// Protruded and narrowed, the lips closed at the midline.
+// Closed along the whole mouth: no seam pair parts. Without the lip tie
+// (DynamicsOptions::lip_tie_factor) the seam's lower copies slid forward and up along the
+// contact's plane by up to ~10 mm at level 1, a flap with the mouth gaping behind it; the lips
+// pulled toward one point (the paper's sphincter) tore it open too.
+// Smooth: away from the commissures (where the squeezed corner folds as a real one does) no edge
+// of the red lip's skin creases (its dihedral angle changes by more than 60 degrees from rest) and
+// no triangle turns over. Without the lip bending term (DynamicsOptions::lip_bending_factor) the
+// compressed lips buckled at mesh scale into a zig-zag of 26 such creases up to 131 degrees and 24
+// triangles turned over, the mouth showing through the gaps (factor 5: 5 creases).
+TEST(Expressions, KissProtrudedClosedAndSmooth) {
   const int L = expression_level();
   const Apex& a = expression_apex(L, "kiss");
+  const Tissue& t = *fitted(L).tissue;
   print("kiss", a.m);
   EXPECT_LE(a.m.width_change_pct, L == 1 ? -15.0 : -5.0) << "mouth width shrinks";
   EXPECT_GE(a.m.upper_lip_dz_mm, L == 1 ? 3.0 : 1.0) << "upper lip (0) forward";
   EXPECT_GE(a.m.lower_lip_dz_mm, L == 1 ? 3.0 : 1.0) << "lower lip (17) forward";
   EXPECT_LT(a.m.opening_mid_change_mm, 1.5) << "lips stay closed";
-}
 
-// Closed along the whole mouth: no seam pair (the upper and lower lip copies, coincident at rest)
-// parts. Without the lip tie (DynamicsOptions::lip_tie_factor) the seam's lower copies slid
-// forward and up along the contact's plane by up to ~10 mm at level 1, a flap with the mouth
-// gaping behind it; the lips pulled toward one point (the paper's sphincter) tore it open too.
-TEST(Expressions, KissSeamStaysClosed) {
-  const int L = expression_level();
-  const Apex& a = expression_apex(L, "kiss");
-  const Tissue& t = *fitted(L).tissue;
-  double gap = 0;
-  for (const auto& [u, l] : t.face.seam_pairs)
-    gap = std::max(gap, (a.x.segment<3>(3 * u) - a.x.segment<3>(3 * l)).norm() * 1e3);
+  const double gap = largest_seam_gap_mm(t, a.x);
   std::printf("    kiss: largest seam gap %.2f mm over %zu pairs\n", gap, t.face.seam_pairs.size());
   EXPECT_LT(gap, 1.0) << "the lips part somewhere along the seam";
+
+  const LipCreases c = red_lip_creases(t, a.x, a.rest);
+  std::printf(
+      "    kiss: red lip away from the corners: largest dihedral change %.1f deg, %d edges "
+      "over 60, %d triangles turned over\n",
+      c.worst_deg, c.creased, c.flipped);
+  EXPECT_EQ(c.creased, 0) << "the red lip creases (largest change " << c.worst_deg << " deg)";
+  EXPECT_EQ(c.flipped, 0) << "red-lip triangles turned over";
 }
 
 TEST(Expressions, JoyWithTheLeftSideParalysed) {

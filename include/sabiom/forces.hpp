@@ -69,6 +69,14 @@ void add_lip_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutpu
 // Hessian (k_t P), so it is part of the prefactored system matrix.
 void add_lip_tie_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);
 
+// Lip bending: 0.5 k |sum_a c_a x_a - L0|^2 per stencil of Model::bend_* (the red lip's umbrella
+// Laplacians, see DynamicsOptions::lip_bending_factor; beyond the paper). Constant Hessian.
+void add_lip_bending_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);
+
+// The tissue's own elastic forces, the terms whose Hessian the prefactored system matrix holds:
+// springs, volume, restoration, the lip tie and lip bending (not the muscles, not the contacts).
+void add_tissue_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);
+
 // The skull inside the implicit and static solves: a one-sided penalty 0.5 k min(0, h)^2 on the
 // height above the bone (an exact projection follows at the end of each step).
 void add_skull_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out);

@@ -91,13 +91,24 @@ struct DynamicsOptions {
   double stiffness_damping_s = 0.0;  // optional Rayleigh stiffness damping [s]
   bool skull = true;                 // non-penetration (4)
   bool lip_contact = true;           // seam pairs may part but not cross
-  double lip_contact_factor = 20.0;
+  double lip_contact_factor = 20.0;  // lip penalty / mean skin spring stiffness at the pair [-]
   // Lips pressed together do not slide over each other: each seam pair (coincident at rest) is
   // tied across its contact normal by a spring of this many times the mean skin spring stiffness
   // at the pair (0: off); along the normal the pair stays free to part (the mouth opens).
   double lip_tie_factor = 5.0;
-  double skull_contact_factor = 20.0;  // implicit skull penalty / node's spring stiffness [-]  //
-                                       // penalty / mean skin spring stiffness at the pair [-]
+  // The red lip resists bending at the scale of its mesh (beyond the paper): a quadratic energy
+  // 0.5 k |L x - L x0|^2 on the umbrella Laplacian L of each red-lip vertex of the skin and the
+  // fascia (along the lip line for the seam's vertices), k this many times the mean edge spring
+  // stiffness at the vertex (0: off). Mesh-scale creases (a compressed lip buckling into a
+  // zig-zag) cost ~ (pi)^4 more than smooth bending of the whole lip, so it smooths the pucker
+  // without stiffening it; constant Hessian, part of the prefactored system matrix.
+  // (10: no creases left in the kiss's red lip away from the corners, where 5 left five; the
+  // pucker's width change -21 % against -25 % without; joy's corners 3.4 mm against 3.6.)
+  double lip_bending_factor = 10.0;
+  // No bending stencils within this distance of the inner mouth corners [m]: the thin commissure
+  // folds when the mouth narrows, as a real one does, and stays free to move in a smile.
+  double lip_bending_corner_radius_m = 4e-3;
+  double skull_contact_factor = 20.0;  // implicit skull penalty / node's spring stiffness [-]
   // Newton (backward Euler, static): stop when the largest residual force is below this [N]
   SystemMatrix system_matrix = SystemMatrix::Constant;
   double newton_tolerance_n = 1e-5;
@@ -150,6 +161,12 @@ class Model {
   std::vector<double> lip_stiffness;      // penalty stiffness per pair [N/m]
   std::size_t lip_seam_pairs = 0;         // the first lip pairs are the seam's (coincident at rest)
   std::vector<double> lip_tie_stiffness;  // per seam pair, across the normal [N/m]
+  // Lip bending (CSR over stencils): stencil s has the nodes bend_node[bend_start[s] ..
+  // bend_start[s+1]) with coefficients bend_coef (summing to 0: -1 on the centre), its rest value
+  // bend_rest[s] = sum c x0 and stiffness bend_stiffness[s] [N/m].
+  std::vector<int> bend_start{0}, bend_node;
+  std::vector<double> bend_coef, bend_stiffness;
+  std::vector<Vec3> bend_rest;
   // Spring incidence (CSR): for node i, the springs touching it.
   std::vector<int> incidence_start, incidence_spring;
 
