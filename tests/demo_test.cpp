@@ -49,9 +49,17 @@ const fs::path& demo_dir() {
 
 void check_files() {
   const fs::path& d = demo_dir();
-  for (const char* f : {"index.html", "summary.json", "grid.png", "export/face.glb",
-                        "export/neutral.obj", "export/joy.pc2", "export/kiss.pc2"})
+  for (const char* f :
+       {"index.html", "summary.json", "grid.png", "grid-mouth.png", "grid-heatmap.png",
+        "export/face.glb", "export/neutral.obj", "export/joy.pc2", "export/kiss.pc2"})
     EXPECT_TRUE(fs::exists(d / f)) << f;
+  // Neutral and the two expressions side by side (160 px panels), the mouth grid less tall.
+  const Image grid = read_png((d / "grid.png").string());
+  const Image mouths = read_png((d / "grid-mouth.png").string());
+  EXPECT_GE(grid.width(), 3 * 160);
+  EXPECT_LT(grid.width(), 4 * 160);
+  EXPECT_EQ(mouths.width(), grid.width());
+  EXPECT_LT(mouths.height(), grid.height());
   for (const char* e : {"joy", "kiss"}) {
     for (const char* f : {"frontal.png", "compare.png", "lateral.png", "mouth.png", "heatmap.png",
                           "muscles.png", "forces.svg", "landmarks.svg"}) {

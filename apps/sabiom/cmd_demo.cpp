@@ -231,9 +231,13 @@ std::string index_html(const DemoArgs& a, const Tissue& tissue,
   h << "</table>\n<p>Corner angle: the path above lateral in the frontal plane. Asymmetry: "
        "|d_left - mirror(d_right)| at the corners. All figures are also in "
        "<a href=\"summary.json\">summary.json</a>.</p>\n";
-  h << "<h2>All four</h2>\n<figure><img src=\"grid.png\" alt=\"the four expressions\">"
-       "<figcaption>Frontal view at the apex, heat map of the displacement from rest "
-       "(mm)</figcaption></figure>\n";
+  h << "<h2>All four</h2>\n<figure><img src=\"grid.png\" alt=\"neutral and the four "
+       "expressions\"><figcaption>Frontal view: neutral and each expression at its "
+       "apex</figcaption></figure>\n<figure><img src=\"grid-mouth.png\" alt=\"mouth close-ups of "
+       "neutral and the four expressions\"><figcaption>Mouth close-ups</figcaption></figure>\n"
+       "<figure><img src=\"grid-heatmap.png\" alt=\"the four expressions, heat map\">"
+       "<figcaption>Displacement from rest at the apex (mm), one colour scale</figcaption>"
+       "</figure>\n";
   for (const auto& r : res) {
     const std::string n = html_escape(r.name);
     h << "<h2 id=\"" << n << "\">" << n << "</h2>\n<p>" << html_escape(r.description) << "</p>\n";
@@ -387,17 +391,27 @@ int run_demo(const DemoArgs& a) {
     results.push_back(std::move(r));
   }
 
-  // The grid of all expressions.
+  // The grids of all expressions: skin-shaded with neutral first (frontal, and the mouth
+  // close-up the paper compares), and the heat maps on one colour scale.
   {
+    std::vector<RenderPanel> panels{{"neutral", &rest, nullptr}};
+    for (const auto& r : results) panels.push_back({r.name, &r.apex, &r.apex_activation});
+    const int columns = static_cast<int>(panels.size());
     RenderOptions go;
     go.width = go.height = a.size;
+    write_png((out / "grid.png").string(), render_grid(*tissue, panels, &rest, &rig, go, columns));
+    go.view = View::Mouth;
+    go.height = a.size * 3 / 4;
+    write_png((out / "grid-mouth.png").string(),
+              render_grid(*tissue, panels, &rest, &rig, go, columns));
+    go.view = View::Frontal;
+    go.height = a.size;
     go.heatmap = true;
-    std::vector<RenderPanel> panels;
-    for (const auto& r : results) panels.push_back({r.name, &r.apex, &r.apex_activation});
-    write_png((out / "grid.png").string(),
+    panels.erase(panels.begin());
+    write_png((out / "grid-heatmap.png").string(),
               render_grid(*tissue, panels, &rest, &rig, go, std::min<int>(4, panels.size())));
   }
-  progress.advance("grid");
+  progress.advance("grids");
 
   // Exports: expression targets and animations, single-muscle targets.
   FaceExport fe;
