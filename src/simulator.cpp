@@ -356,6 +356,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   // Residual (gradient of Phi, with the contact reactions removed) and Phi at x.
   auto evaluate = [&](const Eigen::VectorXd& x, Eigen::VectorXd& res, double& phi) {
     double e = 0;
+    ++profile_.force_evaluations;
     {
       Timer tm(profile_.forces_s);
       f.setZero(3 * N);
@@ -486,6 +487,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       if (m.free_index[b] >= 0) u.segment<3>(3 * m.free_index[b]) = -m.lip_normal[k];
       const std::lock_guard lock(factor_mutex());
       z = impl_->llt.solve(u);
+      ++profile_.back_substitutions;
     }
     const int na = static_cast<int>(active.size());
     Eigen::MatrixXd S(na, na);
@@ -525,6 +527,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
         const std::lock_guard lock(factor_mutex());
         dx = (inertia ? impl_->llt : impl_->llt_static).solve(-rf);
       }
+      ++profile_.back_substitutions;
       if (constant) add_contact_correction(x, dx);
     }
     stats.step_m = 0;

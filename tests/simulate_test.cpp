@@ -474,6 +474,12 @@ TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
     EXPECT_TRUE(prof.contains(key)) << key;
   EXPECT_EQ(prof.at("steps"), 10);
   EXPECT_TRUE(prof.at("stages").contains("factorization_s"));
+  // Every iteration evaluates the residual at least once and solves with the factor once.
+  EXPECT_GE(prof.at("force_evaluations").get<long long>(),
+            prof.at("newton_iterations").get<long long>());
+  EXPECT_GE(prof.at("back_substitutions").get<long long>(),
+            prof.at("newton_iterations").get<long long>());
+  EXPECT_GT(prof.at("newton_iterations").get<long long>(), 0);
   // The mesh frames are the skin surface.
   const TriMesh frame = load_mesh((out / "frames" / "frame_0002.ply").string());
   EXPECT_EQ(frame.num_vertices(), fitted(0).tissue->n);

@@ -356,13 +356,16 @@ int run_simulate(const SimulateArgs& a) {
                        {"steps", p.steps},
                        {"newton_iterations", p.newton_iterations},
                        {"factorizations", p.factorizations},
+                       {"force_evaluations", p.force_evaluations},
+                       {"back_substitutions", p.back_substitutions},
                        {"stages", stages}};
     write_json((fs::path(a.out) / "profile.json").string(), prof);
     std::printf(
         "profile: setup %.3f s, simulate %.3f s (%lld steps, %lld Newton iterations, %lld "
-        "factorisations), output %.3f s\n",
+        "factorisations, %lld force evaluations, %lld back-substitutions), output %.3f s\n",
         setup_s, simulate_s, static_cast<long long>(p.steps),
         static_cast<long long>(p.newton_iterations), static_cast<long long>(p.factorizations),
+        static_cast<long long>(p.force_evaluations), static_cast<long long>(p.back_substitutions),
         output_s);
     for (const auto& [stage, secs] : stages.items())
       std::printf("  %-16s %.3f s\n", stage.c_str(), secs.get<double>());

@@ -116,9 +116,10 @@ struct DynamicsOptions {
   // iterate is then within about this distance of the solution (0: residual test only).
   double newton_step_tolerance_m = 1e-7;
   int newton_max_iterations = 100;
-  // Per step, with SystemMatrix::Constant: the held pose converges over the steps; during fast
-  // motion 8 keeps landmarks within ~0.2 mm of the fully converged steps (docs/BENCHMARKS.md).
-  int constant_max_iterations = 8;
+  // Per step, with SystemMatrix::Constant: the held pose converges over the steps. Joy at level
+  // 1 against fully converged 1/60 s steps (docs/BENCHMARKS.md): 4 keeps every landmark within
+  // 0.13 mm (8: 0.05 mm, at twice the cost; 2: 0.23 mm; 1 is unstable).
+  int constant_max_iterations = 4;
   // Anderson acceleration of the iterations with SystemMatrix::Constant: the number of past
   // iterates combined (0: off).
   int anderson_history = 5;

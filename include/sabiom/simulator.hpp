@@ -33,6 +33,8 @@ struct StageProfile {
   std::int64_t steps = 0;
   std::int64_t newton_iterations = 0;
   std::int64_t factorizations = 0;
+  std::int64_t force_evaluations = 0;   // residual evaluations (line-search trials included)
+  std::int64_t back_substitutions = 0;  // solves with the factor (contact updates included)
 };
 
 struct StepStats {
