@@ -517,6 +517,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   const int aa_m = constant ? o.anderson_history : 0;
   std::vector<Eigen::VectorXd> hist_x, hist_g;  // Anderson: free-dof iterates and their steps
   bool step_converged = false;
+  double last_step = 1.0;  // the line search's last accepted step length
   for (int it = 0; it < max_it && (norm >= o.newton_tolerance_n || (inertia && it == 0)); ++it) {
     stats.iterations = it + 1;
     for (int q = 0; q < nf; ++q) rf.segment<3>(3 * q) = r.segment<3>(3 * m.free_nodes[q]);
@@ -538,9 +539,13 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       break;
     }
     const double slope = rf.dot(dx);  // < 0: a descent direction
-    double step = 1.0, phi_t = phi, norm_t = norm;
+    // With the constant matrix the line search starts at twice the step length last accepted in
+    // this solve: where the matrix is far too soft for the motion (the kiss's squeezed
+    // commissures) it accepts ~1/32 steps, and halving down from 1 each time cost five extra
+    // force evaluations per iteration.
+    double step = constant ? std::min(1.0, 2 * last_step) : 1.0, phi_t = phi, norm_t = norm;
     Eigen::VectorXd xt, rt(3 * N);
-    bool accepted = false;
+    bool accepted = false, anderson = false;
     if (aa_m > 0) {
       // Anderson acceleration of the fixed-point map x -> x + dx(x): the combination of the
       // last iterates whose steps cancel best; kept only when it lowers Phi, else a restart.
@@ -571,7 +576,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
         }
         norm_t = evaluate(xt, rt, phi_t);
         if (phi_t < phi) {
-          accepted = true;
+          accepted = anderson = true;
         } else {
           hist_x.clear();
           hist_g.clear();
@@ -613,6 +618,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     }
     const double ratio = norm_t / norm;
     if (!inertia && reg > 0 && step == 1.0) reg = reg <= 1e5 ? 0 : reg / 10;
+    last_step = anderson ? 1.0 : step;
     x = xt;
     r = rt;
     phi = phi_t;
