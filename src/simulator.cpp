@@ -141,12 +141,33 @@ void forces(Ctx& c, const Eigen::VectorXd& x, const std::vector<double>& F, Eige
   add_lip_contact_forces(c.m, x, out);
 }
 
+// A node within this of its bone plane is on the bone [m] (a projected iterate lies within
+// rounding of it; the next iterate may lift it by a little more).
+constexpr double kOnBoneM = 1e-7;
+
+// The Newton matrix of the tangent solves gets, at each node on the bone that the force `f`
+// presses into it, the stiffness skull_stiffness n n^T along the bone normal: the step then
+// slides the node along the bone instead of pushing it in, to be projected back (a direction
+// that ignores the constraint made the line search fail, and the kiss's static solve stalled at
+// a residual of 0.5 N at skin nodes on the bone beside the mouth).
+void add_skull_active_set(const Model& m, const Eigen::VectorXd& x, const Eigen::VectorXd& f,
+                          BlockJacobian& jac) {
+  const Tissue& t = m.tissue();
+  if (!m.options().skull) return;
+  for (int i = 0; i < t.num_nodes(); ++i) {
+    if (!m.has_skull[i] || t.fixed[i] || height_above_bone(m, x, i) > kOnBoneM) continue;
+    const Vec3& n = t.bone_normal[i % t.n];
+    if (f.segment<3>(3 * i).dot(n) >= 0) continue;
+    jac.add(i, i, -m.skull_stiffness[i] * n * n.transpose());
+  }
+}
+
 // Removes from the residual the part that active constraints carry (contact reactions).
 void filter_residual(const Model& m, const Eigen::VectorXd& x, Eigen::VectorXd& r) {
   const Tissue& t = m.tissue();
   if (m.options().skull) {
     for (int i = 0; i < t.num_nodes(); ++i) {
-      if (!m.has_skull[i] || height_above_bone(m, x, i) > 1e-12) continue;
+      if (!m.has_skull[i] || height_above_bone(m, x, i) > kOnBoneM) continue;
       const Vec3& n = t.bone_normal[i % t.n];
       const double rn = r.segment<3>(3 * i).dot(n);
       if (rn > 0) r.segment<3>(3 * i) -= rn * n;  // the bone pushes back
@@ -407,6 +428,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       if (!constant) {  // not in the constant matrix (contact: a low-rank update, below)
         add_muscle_forces(m, x, F, out);
         add_lip_contact_forces(m, x, out);
+        add_skull_active_set(m, x, ftmp, kx);
       }
       if (beta > 0) {
         BlockJacobian& kv = *impl_->jv;

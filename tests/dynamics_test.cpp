@@ -442,10 +442,12 @@ TEST(FaceSkull, NoNodeEntersTheBoneUnderAStrongPressInAnyIntegrator) {
   }
 }
 
-// Known weakness (reported): with nodes on the bone the Newton iterations of the static solve and
-// of backward Euler stall (line-search failures, residuals of 0.5-6 N under this 5 N press): the
-// static solve stops at a 4.9 mm displacement where symplectic Euler comes to rest at 11.1 mm,
-// and backward Euler keeps moving at 2-5 cm/s after 4 s.
+// Known weakness (reported): with nodes on the bone the Newton iterations stall. The static
+// solve, whose Newton matrix now holds the stiffness along the bone normal of the nodes pressed
+// onto it, reaches the 10 mm displacement (symplectic Euler comes to rest at 11.1 mm) but stops at
+// a residual of 0.05 N after 100 iterations (it stopped at 4.9 mm and 0.5-6 N before); backward
+// Euler's constant matrix has no such term and still stalls at ~0.7 N, moving at 1 cm/s after
+// 2 s.
 TEST(FaceSkull, DISABLED_ImplicitSolversConvergeWithTheTissueOnTheBone) {
   auto t = test::face_tissue(0);
   const MuscleLoad press = press_into_bone(*t, 50, 25e-3);

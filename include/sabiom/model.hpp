@@ -102,9 +102,10 @@ struct DynamicsOptions {
   // stiffness at the vertex (0: off). Mesh-scale creases (a compressed lip buckling into a
   // zig-zag) cost ~ (pi)^4 more than smooth bending of the whole lip, so it smooths the pucker
   // without stiffening it; constant Hessian, part of the prefactored system matrix.
-  // (10: no creases left in the kiss's red lip away from the corners, where 5 left five; the
-  // pucker's width change -21 % against -25 % without; joy's corners 3.4 mm against 3.6.)
-  double lip_bending_factor = 10.0;
+  // (15: no creases left in the kiss's red lip away from the corners, largest fold 51 deg; 10
+  // left one fold of 61 deg once the static solves converged, 5 left five; the pucker's width
+  // change -21 % against -25 % without; joy's corners 3.4 mm against 3.6.)
+  double lip_bending_factor = 15.0;
   // No bending stencils within this distance of the inner mouth corners [m]: the thin commissure
   // folds when the mouth narrows, as a real one does, and stays free to move in a smile.
   double lip_bending_corner_radius_m = 4e-3;
