@@ -148,8 +148,9 @@ constexpr double kOnBoneM = 1e-7;
 // The Newton matrix of the tangent solves gets, at each node on the bone that the force `f`
 // presses into it, the stiffness skull_stiffness n n^T along the bone normal: the step then
 // slides the node along the bone instead of pushing it in, to be projected back (a direction
-// that ignores the constraint made the line search fail, and the kiss's static solve stalled at
-// a residual of 0.5 N at skin nodes on the bone beside the mouth).
+// that ignores the constraint made the line search fail: the static apex solves stalled at skin
+// nodes on the bone beside the mouth, joy at 3 mN and disgust at 0.19 N after 40 iterations, at
+// level 1). The force `f` holds no inertia or damping terms.
 void add_skull_active_set(const Model& m, const Eigen::VectorXd& x, const Eigen::VectorXd& f,
                           BlockJacobian& jac) {
   const Tissue& t = m.tissue();
