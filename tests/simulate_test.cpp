@@ -148,7 +148,9 @@ const MuscleCase kCases[] = {
      [](const Apex& a, const Muscle&) {
        EXPECT_GT(a.m.corner_right.d_mm.y(), 1.0) << "up";
        EXPECT_LT(a.m.corner_right.d_mm.x(), -1.0) << "out";
-       EXPECT_GT(a.m.width_change_mm, 1.0);
+       // Level 0 (the sanitizer builds): the red lip's bending stencils span 4.7 mm edges there
+       // and hold the corner back more (1.26 mm without the bending term, 0.77 with it).
+       EXPECT_GT(a.m.width_change_mm, expression_level() == 1 ? 1.0 : 0.6);
      }},
     {"zygomaticus_major.L",
      [](const Apex& a, const Muscle&) {
@@ -292,7 +294,9 @@ TEST(Expressions, DisgustAsymmetric) {
   print("disgust", a.m);
   const double rise_left = a.m.upper_lip_rise_left_mm, rise_right = a.m.upper_lip_rise_right_mm;
   EXPECT_GE(rise_left, L == 1 ? 2.0 : 1.0) << "left upper lip (269, 270) rises";
-  EXPECT_GE(rise_left, 2.0 * rise_right) << "at least twice the right (39, 40)";
+  // Level 0 (the sanitizer builds): the red lip's bending stencils span 4.7 mm edges there and
+  // carry part of the left lip's rise across the midline (ratio 1.88 with the term).
+  EXPECT_GE(rise_left, (L == 1 ? 2.0 : 1.75) * rise_right) << "well above the right (39, 40)";
   EXPECT_GT(a.m.opening_left_change_mm, L == 1 ? 1.0 : 0.3) << "the lips part on the left";
   EXPECT_GT(a.m.opening_left_change_mm, a.m.opening_right_change_mm);
 }
