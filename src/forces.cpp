@@ -305,20 +305,41 @@ void add_muscle_forces(const Model& m, const Eigen::VectorXd& x, const std::vect
         energy -= a * mu.directions[q].dot(node(x, i));
       }
     }
-    // Fibre segments under tension T: E = T l, f_i = -T u, f_j = T u (u from j to i), and
-    // df_i/dx_i = -(T / l)(I - u u^T).
+    // Fibre segments under tension T f(l / l0), f the ascending limb of the active force-length
+    // curve (DynamicsOptions::fibre_active_range w): f = 1 - ((1 - s) / w)^2 for s = l / l0 in
+    // (1 - w, 1), 1 above, 0 below. E = T l0 P(s) with P' = f: P = w (2/3 - a + a^3 / 3),
+    // a = (1 - s) / w, below the rest length, P = 2w/3 + s - 1 above; with w = 0, E = T l.
+    // f_i = -T f u, f_j = T f u (u from j to i), and
+    // df_i/dx_i = -(T f' / l0) u u^T - (T f / l)(I - u u^T), both parts definite (f' >= 0).
+    const double w = m.options().fibre_active_range;
     for (std::size_t q = 0; q < mu.segments.size(); ++q) {
       const auto [i, j] = mu.segments[q];
       const double T = Fk * mu.segment_weights[q];
       const Vec3 d = node(x, i) - node(x, j);
       const double l = d.norm();
       if (l < 1e-12 || T == 0) continue;
+      double fl = 1, dfl = 0, l0 = 0;  // f, df/ds
+      if (w > 0) {
+        l0 = (m.tissue().rest[i] - m.tissue().rest[j]).norm();
+        const double s = l / l0, a = (1 - s) / w;
+        if (s <= 1 - w) continue;  // no active tension, no energy
+        if (s < 1) {
+          fl = 1 - a * a;
+          dfl = 2 * a / w;
+          energy += T * l0 * w * (2.0 / 3.0 - a + a * a * a / 3);
+        } else {
+          energy += T * l0 * (2 * w / 3 + s - 1);
+        }
+      } else {
+        energy += T * l;
+      }
       const Vec3 u = d / l;
-      out.force->segment<3>(3 * i) -= T * u;
-      out.force->segment<3>(3 * j) += T * u;
-      energy += T * l;
+      out.force->segment<3>(3 * i) -= T * fl * u;
+      out.force->segment<3>(3 * j) += T * fl * u;
       if (wants_jacobian(out)) {
-        const Mat3 H = (T / l) * (Mat3::Identity() - u * u.transpose());
+        const Mat3 uu = u * u.transpose();
+        Mat3 H = (T * fl / l) * (Mat3::Identity() - uu);
+        if (dfl > 0) H += (T * dfl / l0) * uu;
         add_block(out, i, i, -H);
         add_block(out, j, j, -H);
         add_block(out, i, j, H);

@@ -61,6 +61,8 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   check(o.lip_bending_factor >= 0, "lip_bending_factor", o.lip_bending_factor, "must be >= 0");
   check(o.lip_bending_corner_radius_m >= 0, "lip_bending_corner_radius_m",
         o.lip_bending_corner_radius_m, "must be >= 0");
+  check(o.fibre_active_range >= 0 && o.fibre_active_range < 1, "fibre_active_range",
+        o.fibre_active_range, "must lie in [0, 1)");
   check(o.threads >= 0, "threads", o.threads, "must be >= 0 (0: all cores)");
   check(o.newton_tolerance_n > 0, "newton_tolerance_n", o.newton_tolerance_n, "must be > 0");
   check(o.newton_step_tolerance_m >= 0, "newton_step_tolerance_m", o.newton_step_tolerance_m,
@@ -94,6 +96,9 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
       if (i < 0 || i >= N || j < 0 || j >= N || i == j)
         throw Error("muscle " + mu.name + ": segment (" + std::to_string(i) + ", " +
                     std::to_string(j) + ") is not a pair of two nodes of the model");
+      if ((t.rest[i] - t.rest[j]).norm() <= 0)
+        throw Error("muscle " + mu.name + ": segment (" + std::to_string(i) + ", " +
+                    std::to_string(j) + ") has zero length at rest");
       check(mu.segment_weights[q] >= 0 && std::isfinite(mu.segment_weights[q]),
             ("muscle " + mu.name + " segment weight").c_str(), mu.segment_weights[q],
             "must be >= 0");

@@ -113,10 +113,12 @@ struct Simulator::Impl {
   // contact, so the factor holds no contact stiffness: lip_z[k] = A0^-1 u_k, with u_k the free-dof
   // vector of pair k (+n on the upper node, -n on the lower).
   std::vector<Eigen::VectorXd> lip_z;
+  // Likewise the skull's epsilon-active set: skull_z[i] = A0^-1 n_i e_i for a node i pressed
+  // onto the bone (held exactly along the bone normal in the step), made on its first contact.
+  std::vector<Eigen::VectorXd> skull_z;
   bool factored = false;
   bool analysed = false, analysed_static = false;
   double factored_h = 0;
-  int stale_steps = 0;
 };
 
 Simulator::Simulator(std::shared_ptr<const Model> model)
@@ -141,9 +143,14 @@ void forces(Ctx& c, const Eigen::VectorXd& x, const std::vector<double>& F, Eige
   add_lip_contact_forces(c.m, x, out);
 }
 
-// A node within this of its bone plane is on the bone [m] (a projected iterate lies within
-// rounding of it; the next iterate may lift it by a little more).
-constexpr double kOnBoneM = 1e-7;
+// A node within this of its bone plane is on the bone [m]: the bone carries the inward part of
+// its residual, and the tangent solves give it the skull stiffness (the epsilon-active set of a
+// projected Newton method, Bertsekas 1982). 0.1 um (a projected iterate lies within rounding of
+// the plane) left nodes that a step lifted by a micrometre outside the set, pushed back in and
+// projected again, iteration after iteration: the static apex solves at level 1 stalled at
+// 68 mN (kiss) and 2.4 mN (disgust) after 40 iterations; with 10 um all four converge to 0.1 mN
+// in 8-24 iterations. A node in the set rests at most this far above the bone.
+constexpr double kOnBoneM = 1e-5;
 
 // The Newton matrix of the tangent solves gets, at each node on the bone that the force `f`
 // presses into it, the stiffness skull_stiffness n n^T along the bone normal: the step then
@@ -164,14 +171,20 @@ void add_skull_active_set(const Model& m, const Eigen::VectorXd& x, const Eigen:
 }
 
 // Removes from the residual the part that active constraints carry (contact reactions).
-void filter_residual(const Model& m, const Eigen::VectorXd& x, Eigen::VectorXd& r) {
+// `pressed`, if given, gets the nodes whose inward residual the bone carries.
+void filter_residual(const Model& m, const Eigen::VectorXd& x, Eigen::VectorXd& r,
+                     std::vector<int>* pressed = nullptr) {
   const Tissue& t = m.tissue();
+  if (pressed) pressed->clear();
   if (m.options().skull) {
     for (int i = 0; i < t.num_nodes(); ++i) {
-      if (!m.has_skull[i] || height_above_bone(m, x, i) > kOnBoneM) continue;
+      if (!m.has_skull[i] || t.fixed[i] || height_above_bone(m, x, i) > kOnBoneM) continue;
       const Vec3& n = t.bone_normal[i % t.n];
       const double rn = r.segment<3>(3 * i).dot(n);
-      if (rn > 0) r.segment<3>(3 * i) -= rn * n;  // the bone pushes back
+      if (rn > 0) {
+        r.segment<3>(3 * i) -= rn * n;  // the bone pushes back
+        if (pressed) pressed->push_back(i);
+      }
     }
   }
 }
@@ -375,6 +388,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   Eigen::VectorXd f(3 * N), r(3 * N), rf(3 * nf);
   const Eigen::VectorXd y = state.x + h * state.v;  // inertial target
 
+  std::vector<int> pressed_at, pressed;  // nodes pressed onto the bone: at the trial, the iterate
   // Residual (gradient of Phi, with the contact reactions removed) and Phi at x.
   auto evaluate = [&](const Eigen::VectorXd& x, Eigen::VectorXd& res, double& phi) {
     double e = 0;
@@ -403,7 +417,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     }
     Timer tm(profile_.constraints_s);
     zero_fixed(m, res);
-    filter_residual(m, x, res);
+    filter_residual(m, x, res, &pressed_at);
     phi = e;
     return res.lpNorm<Eigen::Infinity>();
   };
@@ -479,50 +493,62 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       impl_->factored = true;
       impl_->factored_h = h;
     }
-    if (constant) impl_->lip_z.assign(m.lip_pairs.size(), Eigen::VectorXd());
+    if (constant) {
+      impl_->lip_z.assign(m.lip_pairs.size(), Eigen::VectorXd());
+      impl_->skull_z.assign(N, Eigen::VectorXd());
+    }
     ++stats.factorizations;
     ++profile_.factorizations;
   };
 
-  // (A0 + sum_active k_c u u^T)^-1 b from y = A0^-1 b (Woodbury over the lip pairs in contact).
+  // (A0 + sum_active k_c u u^T)^-1 b from y = A0^-1 b (Woodbury over the lip pairs in contact
+  // and the nodes pressed onto the bone).
+  struct Active {
+    Eigen::VectorXd* z;
+    int a, b;  // free-dof nodes of u = n e_a - n e_b (-1: none)
+    Vec3 n;
+    double inv_k;  // 1 / stiffness [m/N]; 0: an exact constraint u . step = 0
+  };
   auto add_contact_correction = [&](const Eigen::VectorXd& x_at, Eigen::VectorXd& yv) {
-    // u_k . v for a free-dof vector v.
-    auto udot = [&](int k, const Eigen::VectorXd& v) {
-      const auto [a, b] = m.lip_pairs[k];
-      double s = 0;
-      if (m.free_index[a] >= 0) s += m.lip_normal[k].dot(v.segment<3>(3 * m.free_index[a]));
-      if (m.free_index[b] >= 0) s -= m.lip_normal[k].dot(v.segment<3>(3 * m.free_index[b]));
-      return s;
-    };
-    std::vector<int> active;
+    std::vector<Active> active;
     for (std::size_t k = 0; k < impl_->lip_z.size(); ++k) {
       const auto [a, b] = m.lip_pairs[k];
       const double gap = (x_at.segment<3>(3 * a) - x_at.segment<3>(3 * b)).dot(m.lip_normal[k]);
-      if (gap < 0 && m.lip_stiffness[k] > 0) active.push_back(static_cast<int>(k));
+      if (gap < 0 && m.lip_stiffness[k] > 0)
+        active.push_back({&impl_->lip_z[k], m.free_index[a], m.free_index[b], m.lip_normal[k],
+                          1.0 / m.lip_stiffness[k]});
     }
+    // A node pressed onto the bone does not move along its normal at all in the step, so that
+    // the step is a descent direction of Phi itself and not only of the filtered residual (with
+    // the penalty stiffness instead, backward Euler stalled in the skull press test at 0.03 N).
+    for (int i : pressed)
+      active.push_back({&impl_->skull_z[i], m.free_index[i], -1, t.bone_normal[i % t.n], 0.0});
     if (active.empty()) return;
-    for (int k : active) {
-      Eigen::VectorXd& z = impl_->lip_z[k];
-      if (z.size() > 0) continue;  // made on the pair's first contact after a factorisation
+    auto udot = [&](const Active& c, const Eigen::VectorXd& v) {
+      double s = 0;
+      if (c.a >= 0) s += c.n.dot(v.segment<3>(3 * c.a));
+      if (c.b >= 0) s -= c.n.dot(v.segment<3>(3 * c.b));
+      return s;
+    };
+    for (const Active& c : active) {
+      if (c.z->size() > 0) continue;  // made on the first contact after a factorisation
       Eigen::VectorXd u = Eigen::VectorXd::Zero(3 * nf);
-      const auto [a, b] = m.lip_pairs[k];
-      if (m.free_index[a] >= 0) u.segment<3>(3 * m.free_index[a]) = m.lip_normal[k];
-      if (m.free_index[b] >= 0) u.segment<3>(3 * m.free_index[b]) = -m.lip_normal[k];
+      if (c.a >= 0) u.segment<3>(3 * c.a) = c.n;
+      if (c.b >= 0) u.segment<3>(3 * c.b) = -c.n;
       const std::lock_guard lock(factor_mutex());
-      z = impl_->llt.solve(u);
+      *c.z = impl_->llt.solve(u);
       ++profile_.back_substitutions;
     }
     const int na = static_cast<int>(active.size());
     Eigen::MatrixXd S(na, na);
     Eigen::VectorXd w(na);
     for (int p = 0; p < na; ++p) {
-      const int kp = active[p];
-      w[p] = udot(kp, yv);
-      for (int q = 0; q < na; ++q) S(p, q) = udot(kp, impl_->lip_z[active[q]]);
-      S(p, p) += 1.0 / m.lip_stiffness[kp];
+      w[p] = udot(active[p], yv);
+      for (int q = 0; q < na; ++q) S(p, q) = udot(active[p], *active[q].z);
+      S(p, p) += active[p].inv_k;
     }
     const Eigen::VectorXd c = S.ldlt().solve(w);
-    for (int p = 0; p < na; ++p) yv -= c[p] * impl_->lip_z[active[p]];
+    for (int p = 0; p < na; ++p) yv -= c[p] * *active[p].z;
   };
   Eigen::VectorXd x = inertia ? y : state.x;  // warm start
   {
@@ -532,6 +558,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   if (!inertia || !impl_->factored || impl_->factored_h != h) refactor(x);
   double phi = 0;
   double norm = evaluate(x, r, phi);
+  pressed = pressed_at;
   int fresh = 0;  // iterations since the last factorisation
   // With the constant matrix a step does at most `constant_max_iterations` (the
   // projective-dynamics trade: a step may end unconverged during fast motion and the iteration
@@ -644,6 +671,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     last_step = anderson ? 1.0 : step;
     x = xt;
     r = rt;
+    pressed = pressed_at;
     phi = phi_t;
     norm = norm_t;
     // Refactor when the reused matrix converges slowly (or always, for the static solve).

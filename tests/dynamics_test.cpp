@@ -442,13 +442,13 @@ TEST(FaceSkull, NoNodeEntersTheBoneUnderAStrongPressInAnyIntegrator) {
   }
 }
 
-// Known weakness (reported): with nodes on the bone the Newton iterations stall. The static
-// solve, whose Newton matrix now holds the stiffness along the bone normal of the nodes pressed
-// onto it, reaches the 10 mm displacement (symplectic Euler comes to rest at 11.1 mm) but stops at
-// a residual of 0.05 N after 100 iterations (it stopped at 4.9 mm and 0.5-6 N before); backward
-// Euler's constant matrix has no such term and still stalls at ~0.7 N, moving at 1 cm/s after
-// 2 s.
-TEST(FaceSkull, DISABLED_ImplicitSolversConvergeWithTheTissueOnTheBone) {
+// With nodes pressed onto the bone both implicit solvers reach the press's equilibrium: the static
+// solve converges (its Newton matrix holds the skull stiffness of the nodes within 10 um of the
+// bone, the epsilon-active set), and backward Euler's constant-matrix iterations, which keep the
+// pressed nodes from moving along the bone normal (an exact low-rank constraint), settle to it
+// within 10 s and stay there. Both stalled before (static at 0.05 N, backward Euler at ~0.7-2.8 N
+// and moving at 2 cm/s after 2 s), when a node lifted by a micrometre left the set.
+TEST(FaceSkull, ImplicitSolversConvergeWithTheTissueOnTheBone) {
   auto t = test::face_tissue(0);
   const MuscleLoad press = press_into_bone(*t, 50, 25e-3);
   auto ms = make_model(t, {press}, options(Integrator::Static, 1.0 / 60));
@@ -460,9 +460,21 @@ TEST(FaceSkull, DISABLED_ImplicitSolversConvergeWithTheTissueOnTheBone) {
   auto mb = make_model(t, {press}, options(Integrator::BackwardEuler, 1.0 / 60));
   Simulator sb(mb);
   State xb = rest_state(*mb);
-  StepStats last;
-  ASSERT_TRUE(run_steps(sb, xb, Controls{{5.0}}, 120, [&](const StepStats& s) { last = s; }));
-  EXPECT_TRUE(last.converged) << "residual " << last.residual_n << " N";
+  int steps = 0, converged_in_a_row = 0;
+  double residual = 0;
+  try {
+    for (; steps < 600 && converged_in_a_row < 10; ++steps) {
+      const StepStats s = sb.step(xb, Controls{{5.0}});
+      converged_in_a_row = s.converged ? converged_in_a_row + 1 : 0;
+      residual = s.residual_n;
+    }
+  } catch (const SimulationError& e) {
+    FAIL() << e.what();
+  }
+  std::cout << "[ measure ] backward Euler settled after " << steps << " steps (residual "
+            << residual << " N), " << max_node_distance(xb.x, xs.x) * 1e6
+            << " um from the static solve\n";
+  EXPECT_EQ(converged_in_a_row, 10) << "not settled after 10 s: residual " << residual << " N";
   EXPECT_LT(xb.v.lpNorm<Eigen::Infinity>(), 1e-3);
   EXPECT_LT(max_node_distance(xb.x, xs.x), 5e-5);
 }

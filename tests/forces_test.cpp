@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <memory>
 #include <random>
 #include <sabiom/error.hpp>
@@ -251,6 +252,80 @@ TEST_F(ForcesTest, MuscleJacobianTowardAnAxisAndAlongFibres) {
     EXPECT_NEAR(f.segment<3>(3 * a.nodes[q]).norm(), a.weights[q], 1e-12);
   }
   EXPECT_NEAR(along, a.protrusion * weight, 1e-12);
+}
+
+// Fibre tension follows the ascending limb of the active force-length curve
+// (DynamicsOptions::fibre_active_range w = 0.5): full at and beyond the rest length, 1 - ((1 -
+// s) / w)^2 at the stretch s below it, none below 1 - w. The kiss's commissures drew fibre
+// segments to zero length under the constant tension (a kink in E = T l where the solves
+// stalled). Checked on the fibre path shrunk about its centre, against finite differences of the
+// force and the energy, on the path's own coordinates.
+TEST_F(ForcesTest, FibreTensionFollowsTheForceLengthCurve) {
+  const std::vector<MuscleLoad> mus = axis_and_fibre_muscles(*tissue_);
+  auto m = std::make_shared<Model>(tissue_, mus, DynamicsOptions{});
+  const MuscleLoad& fib = m->muscles()[1];
+  const std::vector<double> F = {0.0, 2.0};
+  std::vector<int> path;
+  for (const auto& sg : fib.segments)
+    for (int i : sg)
+      if (std::find(path.begin(), path.end(), i) == path.end()) path.push_back(i);
+  const Eigen::VectorXd rest = rest_state(*m).x;
+  auto shrunk = [&](double s) {  // every segment's length times s
+    Eigen::VectorXd x = rest;
+    Vec3 c = Vec3::Zero();
+    for (int i : path) c += rest.segment<3>(3 * i);
+    c /= static_cast<double>(path.size());
+    for (int i : path) x.segment<3>(3 * i) = c + s * (rest.segment<3>(3 * i) - c);
+    return x;
+  };
+  auto force_of = [&](const Eigen::VectorXd& x, double* e = nullptr, Triplets* j = nullptr) {
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
+    add_muscle_forces(*m, x, F, ForceOutput{&f, e, j, false});
+    return f;
+  };
+  // The first segment's end node 61 (skin) pulls only along its one segment: |f| = T f(s).
+  const int end = fib.segments[0][0];
+  const double T = F[1] * fib.segment_weights[0];
+  for (const auto& [s, expected] : std::vector<std::pair<double, double>>{
+           {1.2, 1.0}, {1.0, 1.0}, {0.9, 0.96}, {0.75, 0.75}, {0.6, 0.36}, {0.5, 0.0}, {0.3, 0.0}}) {
+    EXPECT_NEAR(force_of(shrunk(s)).segment<3>(3 * end).norm(), T * expected, 1e-12 * T)
+        << "stretch " << s;
+  }
+  // Jacobian and energy on the ascending limb (s = 0.7) and the plateau (s = 1.1).
+  for (double s : {0.7, 1.1}) {
+    const Eigen::VectorXd x = shrunk(s);
+    Triplets trip;
+    double e0 = 0;
+    const Eigen::VectorXd f0 = force_of(x, &e0, &trip);
+    Eigen::SparseMatrix<double> J(x.size(), x.size());
+    J.setFromTriplets(trip.begin(), trip.end());
+    double max_err = 0, max_ref = 0, energy_err = 0;
+    const double eps = 1e-8;
+    for (int i : path)
+      for (int r = 0; r < 3; ++r) {
+        const int k = 3 * i + r;
+        Eigen::VectorXd xp = x, xm = x;
+        xp[k] += eps;
+        xm[k] -= eps;
+        double ep = 0, em = 0;
+        const Eigen::VectorXd fd = (force_of(xp, &ep) - force_of(xm, &em)) / (2 * eps);
+        max_err = std::max(max_err, (fd - Eigen::VectorXd(J.col(k))).lpNorm<Eigen::Infinity>());
+        max_ref = std::max(max_ref, fd.lpNorm<Eigen::Infinity>());
+        energy_err = std::max(energy_err, std::abs((ep - em) / (2 * eps) + f0[k]));
+      }
+    ASSERT_GT(max_ref, 0);
+    EXPECT_LT(max_err / max_ref, 1e-5) << "stretch " << s;
+    EXPECT_LT(energy_err, 1e-6 * f0.lpNorm<Eigen::Infinity>()) << "stretch " << s;
+  }
+  // Constant tension when switched off.
+  DynamicsOptions off;
+  off.fibre_active_range = 0;
+  auto m0 = std::make_shared<Model>(tissue_, mus, off);
+  Eigen::VectorXd f = Eigen::VectorXd::Zero(rest.size());
+  add_muscle_forces(*m0, shrunk(0.3), F, ForceOutput{&f, nullptr, nullptr, false});
+  EXPECT_NEAR(f.segment<3>(3 * end).norm(), T, 1e-12 * T);
+  off.fibre_active_range = 1.0;
+  EXPECT_THROW(Model(tissue_, mus, off), Error);
 }
 
 TEST_F(ForcesTest, MuscleFormsThatAreNotValidAreRejected) {

@@ -109,6 +109,13 @@ struct DynamicsOptions {
   // No bending stencils within this distance of the inner mouth corners [m]: the thin commissure
   // folds when the mouth narrows, as a real one does, and stays free to move in a smile.
   double lip_bending_corner_radius_m = 4e-3;
+  // Fibre segments (MuscleLoad::segments) follow the ascending limb of the active force-length
+  // curve: full tension at or beyond their rest length, falling as 1 - ((1 - s) / w)^2 with the
+  // stretch s = l / l0, to none below s = 1 - w (w this value [-]; 0: constant tension). A
+  // sarcomere's active force falls to zero near 0.5-0.6 of its optimal length (Gordon, Huxley &
+  // Julian 1966). Without it the kiss's orbicularis fibres drew the commissures' segments to zero
+  // length (E = T l has a kink there), and the solves stalled at a residual of about T.
+  double fibre_active_range = 0.5;
   double skull_contact_factor = 20.0;  // implicit skull penalty / node's spring stiffness [-]
   // Newton (backward Euler, static): stop when the largest residual force is below this [N]
   SystemMatrix system_matrix = SystemMatrix::Constant;
