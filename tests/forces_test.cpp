@@ -286,8 +286,13 @@ TEST_F(ForcesTest, FibreTensionFollowsTheForceLengthCurve) {
   // The first segment's end node 61 (skin) pulls only along its one segment: |f| = T f(s).
   const int end = fib.segments[0][0];
   const double T = F[1] * fib.segment_weights[0];
-  for (const auto& [s, expected] : std::vector<std::pair<double, double>>{
-           {1.2, 1.0}, {1.0, 1.0}, {0.9, 0.96}, {0.75, 0.75}, {0.6, 0.36}, {0.5, 0.0}, {0.3, 0.0}}) {
+  for (const auto& [s, expected] : std::vector<std::pair<double, double>>{{1.2, 1.0},
+                                                                          {1.0, 1.0},
+                                                                          {0.9, 0.96},
+                                                                          {0.75, 0.75},
+                                                                          {0.6, 0.36},
+                                                                          {0.5, 0.0},
+                                                                          {0.3, 0.0}}) {
     EXPECT_NEAR(force_of(shrunk(s)).segment<3>(3 * end).norm(), T * expected, 1e-12 * T)
         << "stretch " << s;
   }
