@@ -407,7 +407,9 @@ TEST(Expressions, JoyWithTheLeftSideParalysed) {
 // (root mean square of the difference against that of the displacement), and within 20% at the
 // corners. (With the level-2 solve converged, to 1.7 mN after 40 iterations and 0.1 mN after 120
 // alike, the RMS difference is 20.2%, corners 3.37 mm at level 1 against 2.99 mm at level 2; the
-// 19.8% measured before came from a level-2 solve that stopped at 75 mN.)
+// 19.8% measured before came from a level-2 solve that stopped at 75 mN. Without the lip bending
+// term it is 20.6%: the difference is the mass-spring discretisation's, largest at the cheek
+// landmarks 186 and 410, 4.1 mm at level 1 against 4.9 mm at level 2.)
 TEST(Expressions, JoyAgreesAcrossLevels) {
   if (sanitizer_build()) GTEST_SKIP() << "level 2 skipped under the sanitizer";
   const Apex& a1 = expression_apex(1, "joy");
