@@ -47,6 +47,14 @@ void check_jacobian(const Model& m, const Eigen::VectorXd& x, const ForceFn& fn,
   EXPECT_LT(max_err / max_ref, 1e-5) << what << ": max error " << max_err << " of " << max_ref;
 }
 
+// The energy a force term reports at x.
+double energy_of(const Model& m, const Eigen::VectorXd& x, const ForceFn& fn) {
+  Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
+  double e = 0;
+  fn(m, x, ForceOutput{&f, &e, nullptr, false});
+  return e;
+}
+
 class ForcesTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -110,12 +118,7 @@ TEST_F(ForcesTest, LipTieJacobianAndEnergy) {
   // changes nothing; across it, the energy rises.
   const auto [u, l] = m->lip_pairs[0];
   const Vec3 n = m->lip_normal[0];
-  auto energy = [&](const Eigen::VectorXd& xx) {
-    Eigen::VectorXd f = Eigen::VectorXd::Zero(xx.size());
-    double e = 0;
-    add_lip_tie_forces(*m, xx, ForceOutput{&f, &e, nullptr, false});
-    return e;
-  };
+  auto energy = [&](const Eigen::VectorXd& xx) { return energy_of(*m, xx, add_lip_tie_forces); };
   Eigen::VectorXd rest = rest_state(*m).x, along = rest, across = rest;
   along.segment<3>(3 * u) += 1e-3 * n;
   across.segment<3>(3 * u) += 1e-3 * n.unitOrthogonal();
@@ -141,10 +144,7 @@ TEST_F(ForcesTest, LipBendingJacobianAndEnergy) {
   }
   check_jacobian(*m, deformed(*m, 3e-4), add_lip_bending_forces, "lip bending");
   auto energy = [&](const Eigen::VectorXd& xx) {
-    Eigen::VectorXd f = Eigen::VectorXd::Zero(xx.size());
-    double e = 0;
-    add_lip_bending_forces(*m, xx, ForceOutput{&f, &e, nullptr, false});
-    return e;
+    return energy_of(*m, xx, add_lip_bending_forces);
   };
   Eigen::VectorXd rest = rest_state(*m).x, moved = rest, bump = rest;
   for (int i = 0; i < m->num_nodes(); ++i) moved.segment<3>(3 * i) += Vec3(1e-3, -2e-3, 5e-4);
