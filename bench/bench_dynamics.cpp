@@ -6,6 +6,7 @@
 #include <memory>
 #include <sabiom/face.hpp>
 #include <sabiom/forces.hpp>
+#include <sabiom/playback.hpp>
 #include <sabiom/simulator.hpp>
 
 namespace {
@@ -67,10 +68,14 @@ void BM_Step(benchmark::State& st) {
   const auto t = tissue(static_cast<int>(st.range(0)));
   DynamicsOptions o;
   o.integrator = static_cast<Integrator>(st.range(1));
+  const std::vector<MuscleLoad> loads{corner_muscle(*t)};
   if (o.integrator == Integrator::SymplecticEuler || o.integrator == Integrator::RK4) {
-    o.time_step_s = 2e-5;
+    // The command line's stable step (RK4: twice it): a fixed 2e-5 s blew up at level 0 since
+    // the lip bending term.
+    o.time_step_s = explicit_time_step(Model(t, loads, o)) *
+                    (o.integrator == Integrator::RK4 ? 2.0 : 1.0);
   }
-  auto m = std::make_shared<Model>(t, std::vector<MuscleLoad>{corner_muscle(*t)}, o);
+  auto m = std::make_shared<Model>(t, loads, o);
   Simulator sim(m);
   State s = rest_state(*m);
   const Controls c{{1.0}};
@@ -84,14 +89,16 @@ void BM_Step(benchmark::State& st) {
     sim.step(s, c);
   }
   st.counters["nodes"] = m->num_nodes();
+  st.counters["dt_us"] = o.time_step_s * 1e6;
   st.counters["iters/step"] = static_cast<double>(sim.profile().newton_iterations) /
                               static_cast<double>(sim.profile().steps);
 }
-// (level, integrator): explicit ones at 2e-5 s, backward Euler at 1/60 s, static per solve.
+// (level, integrator): explicit ones at their stable step, backward Euler at 1/60 s, static per solve.
 BENCHMARK(BM_Step)->ArgsProduct({{0, 1}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
 // The finer levels with a fixed count, so that a full run ends in minutes.
 BENCHMARK(BM_Step)->ArgsProduct({{2, 3}, {0, 1, 2}})->Unit(benchmark::kMillisecond)->Iterations(10);
 BENCHMARK(BM_Step)->ArgsProduct({{0, 1}, {3}})->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_Step)->ArgsProduct({{2, 3}, {3}})->Unit(benchmark::kMillisecond)->Iterations(1);
 
 }  // namespace
 

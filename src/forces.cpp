@@ -105,8 +105,16 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
   const DynamicsOptions& o = m.options();
   // Per-spring force on its first node, evaluated in parallel, then gathered per node in a
   // fixed order, so the result is bit-identical for any number of threads.
-  std::vector<Vec3> fs(S);
-  std::vector<double> es(out.energy ? S : 0);
+  // Scratch kept per calling thread: a fresh 1 MB vector per call (level 1) made the allocator
+  // grow and trim its heap every time, and the page faults cost as much as the springs did.
+  // (Named through pointers inside the parallel loops: there a thread_local name would be the
+  // worker thread's own, empty, buffer.)
+  thread_local std::vector<Vec3> fs_buffer;
+  thread_local std::vector<double> es_buffer;
+  if (fs_buffer.size() < static_cast<std::size_t>(S)) fs_buffer.resize(S);
+  if (out.energy && es_buffer.size() < static_cast<std::size_t>(S)) es_buffer.resize(S);
+  Vec3* const fs = fs_buffer.data();
+  double* const es = es_buffer.data();
   const int threads = m.options().threads > 0 ? m.options().threads : omp_get_max_threads();
 #pragma omp parallel for schedule(static) num_threads(threads) if (S > 4096)
   for (int k = 0; k < S; ++k) {
@@ -130,7 +138,7 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
   }
   if (out.energy) {
     double e = 0;
-    for (double v : es) e += v;
+    for (int k = 0; k < S; ++k) e += es[k];
     *out.energy += e;
   }
   if (wants_jacobian(out)) {
