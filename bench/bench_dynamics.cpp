@@ -72,8 +72,8 @@ void BM_Step(benchmark::State& st) {
   if (o.integrator == Integrator::SymplecticEuler || o.integrator == Integrator::RK4) {
     // The command line's stable step (RK4: twice it): a fixed 2e-5 s blew up at level 0 since
     // the lip bending term.
-    o.time_step_s = explicit_time_step(Model(t, loads, o)) *
-                    (o.integrator == Integrator::RK4 ? 2.0 : 1.0);
+    o.time_step_s =
+        explicit_time_step(Model(t, loads, o)) * (o.integrator == Integrator::RK4 ? 2.0 : 1.0);
   }
   auto m = std::make_shared<Model>(t, loads, o);
   Simulator sim(m);
@@ -93,7 +93,8 @@ void BM_Step(benchmark::State& st) {
   st.counters["iters/step"] = static_cast<double>(sim.profile().newton_iterations) /
                               static_cast<double>(sim.profile().steps);
 }
-// (level, integrator): explicit ones at their stable step, backward Euler at 1/60 s, static per solve.
+// (level, integrator): explicit ones at their stable step, backward Euler at 1/60 s, static per
+// solve.
 BENCHMARK(BM_Step)->ArgsProduct({{0, 1}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
 // The finer levels with a fixed count, so that a full run ends in minutes.
 BENCHMARK(BM_Step)->ArgsProduct({{2, 3}, {0, 1, 2}})->Unit(benchmark::kMillisecond)->Iterations(10);
