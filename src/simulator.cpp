@@ -507,22 +507,28 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     Eigen::VectorXd* z;
     int a, b;  // free-dof nodes of u = n e_a - n e_b (-1: none)
     Vec3 n;
-    double inv_k;  // 1 / stiffness [m/N]; 0: an exact constraint u . step = 0
+    double inv_k;   // 1 / stiffness [m/N]; 0: an exact constraint u . step = target
+    double target;  // [m]
   };
-  auto add_contact_correction = [&](const Eigen::VectorXd& x_at, Eigen::VectorXd& yv) {
+  // `landing`: nodes whose step would cross the bone, held to land on it (u . step = -height).
+  auto add_contact_correction = [&](const Eigen::VectorXd& x_at, Eigen::VectorXd& yv,
+                                    const std::vector<int>& landing) {
     std::vector<Active> active;
     for (std::size_t k = 0; k < impl_->lip_z.size(); ++k) {
       const auto [a, b] = m.lip_pairs[k];
       const double gap = (x_at.segment<3>(3 * a) - x_at.segment<3>(3 * b)).dot(m.lip_normal[k]);
       if (gap < 0 && m.lip_stiffness[k] > 0)
         active.push_back({&impl_->lip_z[k], m.free_index[a], m.free_index[b], m.lip_normal[k],
-                          1.0 / m.lip_stiffness[k]});
+                          1.0 / m.lip_stiffness[k], 0.0});
     }
     // A node pressed onto the bone does not move along its normal at all in the step, so that
     // the step is a descent direction of Phi itself and not only of the filtered residual (with
     // the penalty stiffness instead, backward Euler stalled in the skull press test at 0.03 N).
     for (int i : pressed)
-      active.push_back({&impl_->skull_z[i], m.free_index[i], -1, t.bone_normal[i % t.n], 0.0});
+      active.push_back({&impl_->skull_z[i], m.free_index[i], -1, t.bone_normal[i % t.n], 0.0, 0.0});
+    for (int i : landing)
+      active.push_back({&impl_->skull_z[i], m.free_index[i], -1, t.bone_normal[i % t.n], 0.0,
+                        -height_above_bone(m, x_at, i)});
     if (active.empty()) return;
     auto udot = [&](const Active& c, const Eigen::VectorXd& v) {
       double s = 0;
@@ -543,7 +549,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     Eigen::MatrixXd S(na, na);
     Eigen::VectorXd w(na);
     for (int p = 0; p < na; ++p) {
-      w[p] = udot(active[p], yv);
+      w[p] = udot(active[p], yv) - active[p].target;
       for (int q = 0; q < na; ++q) S(p, q) = udot(active[p], *active[q].z);
       S(p, p) += active[p].inv_k;
     }
@@ -579,7 +585,27 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
         dx = (inertia ? impl_->llt : impl_->llt_static).solve(-rf);
       }
       ++profile_.back_substitutions;
-      if (constant) add_contact_correction(x, dx);
+      if (constant) {
+        // Then nodes that the corrected step would push through the bone (outside the
+        // epsilon-active set) land on it instead: the projection would otherwise shorten the
+        // step there and spoil its descent (at level 3 the accepted steps fell to 1/64-1/2048).
+        const Eigen::VectorXd y0 = dx;
+        add_contact_correction(x, dx, {});
+        std::vector<int> landing;
+        if (o.skull) {
+          for (int q = 0; q < nf; ++q) {
+            const int i = m.free_nodes[q];
+            if (!m.has_skull[i]) continue;
+            const double hgt = height_above_bone(m, x, i);
+            if (hgt > kOnBoneM && hgt + t.bone_normal[i % t.n].dot(dx.segment<3>(3 * q)) < 0)
+              landing.push_back(i);
+          }
+        }
+        if (!landing.empty()) {
+          dx = y0;
+          add_contact_correction(x, dx, landing);
+        }
+      }
     }
     stats.step_m = 0;
     for (int q = 0; q < nf; ++q) stats.step_m = std::max(stats.step_m, dx.segment<3>(3 * q).norm());
