@@ -88,6 +88,13 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
   auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
   Simulator sim(model);
   PlaybackResult res;
+  {
+    const auto t0 = Clock::now();
+    sim.prepare();
+    res.prepare_s = seconds_since(t0);
+    res.prepare_profile = sim.profile();
+    sim.reset_profile();
+  }
   res.time_step_s = opt.time_step_s;
   res.frames = frames;
   State state = rest_state(*model);

@@ -11,6 +11,8 @@
 #include <sabiom/simulator.hpp>
 #include <sstream>
 
+#include "supernodal_solve.hpp"
+
 namespace sabiom {
 
 namespace {
@@ -106,7 +108,13 @@ struct Simulator::Impl {
   // (libopenblas0-serial: single-threaded, so deterministic). With it, a back-substitution at
   // level 1 takes 1.4 ms instead of 1.9 (simplicial) and a static apex solve ~25 % less; with
   // Debian's reference BLAS the supernodal factor is slower than the simplicial one.
-  Eigen::CholmodSupernodalLLT<SpMat, Eigen::Lower> llt, llt_static;
+  struct Llt : Eigen::CholmodSupernodalLLT<SpMat, Eigen::Lower> {
+    [[nodiscard]] const cholmod_factor& factor() const { return *this->m_cholmodFactor; }
+  };
+  Llt llt, llt_static;
+  // The constant matrix's factor in single precision: its back-substitutions read half the bytes
+  // (supernodal_solve.hpp). Level 1: 1.1 ms per solve instead of 3.2 (CHOLMOD's, double).
+  SupernodalSolve<float> fast;
   std::unique_ptr<BlockJacobian> jx, jv;
   std::unique_ptr<ReducedMatrix> system;
   // Constant matrix: the lip contact enters as a low-rank update (Woodbury) over the pairs in
@@ -346,6 +354,17 @@ StepStats Simulator::step(State& state, const Controls& controls) {
   return stats;
 }
 
+void Simulator::prepare() {
+  const Model& m = *model_;
+  const DynamicsOptions& o = m.options();
+  if (o.integrator != Integrator::BackwardEuler || o.system_matrix != SystemMatrix::Constant)
+    return;
+  if (impl_->factored && impl_->factored_h == o.time_step_s) return;
+  const State rest = rest_state(m);
+  factor_system(rest.x, std::vector<double>(m.muscles().size(), 0.0), o.time_step_s, true, 0,
+                rest.step, rest.time_s);
+}
+
 StepStats Simulator::solve_static(State& state, const Controls& controls) {
   const Model& m = *model_;
   const DynamicsOptions& o = m.options();
@@ -364,6 +383,93 @@ StepStats Simulator::solve_static(State& state, const Controls& controls) {
   ++profile_.steps;
   state = std::move(next);
   return stats;
+}
+
+// The system matrix of `minimize` at `x_at` (with the constant matrix: at rest, whatever x_at),
+// assembled and factorised; `reg` is the static solve's Levenberg-Marquardt term [1/s^2].
+void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<double>& F, double h,
+                              bool inertia, double reg, std::int64_t step, double time_s) {
+  const Model& m = *model_;
+  const DynamicsOptions& o = m.options();
+  const Tissue& t = m.tissue();
+  const int N = t.num_nodes();
+  const int nf = static_cast<int>(m.free_nodes.size());
+  const double alpha = o.mass_damping_per_s;
+  const double beta = inertia ? o.stiffness_damping_s : 0.0;
+  const bool constant = inertia && o.system_matrix == SystemMatrix::Constant;
+  Eigen::VectorXd mass_diag(3 * nf);
+  for (int q = 0; q < nf; ++q) mass_diag.segment<3>(3 * q).setConstant(t.mass[m.free_nodes[q]]);
+  if (!impl_->jx) {
+    impl_->jx = std::make_unique<BlockJacobian>(m);
+    impl_->system = std::make_unique<ReducedMatrix>(m, *impl_->jx);
+  }
+  BlockJacobian& kx = *impl_->jx;
+  if (beta > 0 && !impl_->jv) impl_->jv = std::make_unique<BlockJacobian>(m);
+  {
+    Timer tm(profile_.forces_s);
+    kx.set_zero();
+    Eigen::VectorXd ftmp = Eigen::VectorXd::Zero(3 * N);
+    ForceOutput out{&ftmp, nullptr, nullptr, true, constant, &kx};
+    const Eigen::VectorXd x = constant ? rest_state(m).x : x_at;
+    add_tissue_forces(m, x, out);
+    if (!constant) {  // not in the constant matrix (contact: a low-rank update, below)
+      add_muscle_forces(m, x, F, out);
+      add_lip_contact_forces(m, x, out);
+      add_skull_active_set(m, x, ftmp, kx);
+    }
+    if (beta > 0) {
+      BlockJacobian& kv = *impl_->jv;
+      kv.set_zero();
+      Eigen::VectorXd fd = Eigen::VectorXd::Zero(3 * N);
+      ForceOutput dout{&fd, nullptr, nullptr, true, false, &kv};
+      add_damping_forces(m, x, Eigen::VectorXd::Zero(3 * N), dout);
+      for (int i = 0; i < N; ++i) {  // keep only the stiffness-proportional part
+        const double g = alpha * t.mass[i];
+        if (g != 0) kv.add(i, i, g * Mat3::Identity());
+      }
+    }
+  }
+  Eigen::SparseMatrix<double>& A = impl_->system->A;
+  {
+    Timer tm(profile_.assembly_s);
+    // The static solve's Levenberg-Marquardt term: mass x reg, a pseudo-inertia [1/s^2].
+    const Eigen::VectorXd diag = inertia ? Eigen::VectorXd(mass_diag * (1.0 / (h * h) + alpha / h))
+                                         : Eigen::VectorXd(mass_diag * reg);
+    impl_->system->fill(kx, beta > 0 ? impl_->jv.get() : nullptr, inertia ? 1.0 / h : 0.0, diag);
+  }
+  Timer tm(profile_.factorization_s);
+  auto& llt = inertia ? impl_->llt : impl_->llt_static;
+  bool& analysed = inertia ? impl_->analysed : impl_->analysed_static;
+  if (!analysed) {
+    // Fill-reducing ordering: the better of minimum degree (AMD) and nested dissection (less
+    // fill on the finer faces: 19 % fewer factor entries at level 2).
+    llt.cholmod().nmethods = 2;
+    llt.cholmod().method[0].ordering = CHOLMOD_AMD;
+    llt.cholmod().method[1].ordering = CHOLMOD_NESDIS;
+    const std::lock_guard lock(factor_mutex());
+    llt.analyzePattern(A);
+    analysed = true;
+  }
+  {
+    const std::lock_guard lock(factor_mutex());
+    llt.factorize(A);
+  }
+  if (llt.info() != Eigen::Success) {
+    throw SimulationError("sparse Cholesky factorisation failed at step " + std::to_string(step) +
+                              " (t = " + std::to_string(time_s) +
+                              " s): the system matrix is not positive definite",
+                          step, time_s, -1);
+  }
+  if (inertia) {
+    impl_->factored = true;
+    impl_->factored_h = h;
+  }
+  if (constant) {
+    impl_->fast.assign(llt.factor());
+    impl_->lip_z.assign(m.lip_pairs.size(), Eigen::VectorXd());
+    impl_->skull_z.assign(N, Eigen::VectorXd());
+  }
+  ++profile_.factorizations;
 }
 
 // Backward Euler (inertia on) and the static solve (inertia off) both minimise
@@ -427,78 +533,8 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   // (Levenberg-Marquardt: shorter, more gradient-like steps), relaxed again after good steps.
   double reg = 0;
   auto refactor = [&](const Eigen::VectorXd& x_at) {
-    if (!impl_->jx) {
-      impl_->jx = std::make_unique<BlockJacobian>(m);
-      impl_->system = std::make_unique<ReducedMatrix>(m, *impl_->jx);
-    }
-    BlockJacobian& kx = *impl_->jx;
-    if (beta > 0 && !impl_->jv) impl_->jv = std::make_unique<BlockJacobian>(m);
-    {
-      Timer tm(profile_.forces_s);
-      kx.set_zero();
-      Eigen::VectorXd ftmp = Eigen::VectorXd::Zero(3 * N);
-      ForceOutput out{&ftmp, nullptr, nullptr, true, constant, &kx};
-      const Eigen::VectorXd x = constant ? rest_state(m).x : x_at;
-      add_tissue_forces(m, x, out);
-      if (!constant) {  // not in the constant matrix (contact: a low-rank update, below)
-        add_muscle_forces(m, x, F, out);
-        add_lip_contact_forces(m, x, out);
-        add_skull_active_set(m, x, ftmp, kx);
-      }
-      if (beta > 0) {
-        BlockJacobian& kv = *impl_->jv;
-        kv.set_zero();
-        Eigen::VectorXd fd = Eigen::VectorXd::Zero(3 * N);
-        ForceOutput dout{&fd, nullptr, nullptr, true, false, &kv};
-        add_damping_forces(m, x, Eigen::VectorXd::Zero(3 * N), dout);
-        for (int i = 0; i < N; ++i) {  // keep only the stiffness-proportional part
-          const double g = alpha * t.mass[i];
-          if (g != 0) kv.add(i, i, g * Mat3::Identity());
-        }
-      }
-    }
-    Eigen::SparseMatrix<double>& A = impl_->system->A;
-    {
-      Timer tm(profile_.assembly_s);
-      // The static solve's Levenberg-Marquardt term: mass x reg, a pseudo-inertia [1/s^2].
-      const Eigen::VectorXd diag = inertia
-                                       ? Eigen::VectorXd(mass_diag * (1.0 / (h * h) + alpha / h))
-                                       : Eigen::VectorXd(mass_diag * reg);
-      impl_->system->fill(kx, beta > 0 ? impl_->jv.get() : nullptr, inertia ? 1.0 / h : 0.0, diag);
-    }
-    Timer tm(profile_.factorization_s);
-    auto& llt = inertia ? impl_->llt : impl_->llt_static;
-    bool& analysed = inertia ? impl_->analysed : impl_->analysed_static;
-    if (!analysed) {
-      // Fill-reducing ordering: the better of minimum degree (AMD) and nested dissection (less
-      // fill on the finer faces: 19 % fewer factor entries at level 2).
-      llt.cholmod().nmethods = 2;
-      llt.cholmod().method[0].ordering = CHOLMOD_AMD;
-      llt.cholmod().method[1].ordering = CHOLMOD_NESDIS;
-      const std::lock_guard lock(factor_mutex());
-      llt.analyzePattern(A);
-      analysed = true;
-    }
-    {
-      const std::lock_guard lock(factor_mutex());
-      llt.factorize(A);
-    }
-    if (llt.info() != Eigen::Success) {
-      throw SimulationError("sparse Cholesky factorisation failed at step " +
-                                std::to_string(next.step) + " (t = " + std::to_string(next.time_s) +
-                                " s): the system matrix is not positive definite",
-                            next.step, next.time_s, -1);
-    }
-    if (inertia) {
-      impl_->factored = true;
-      impl_->factored_h = h;
-    }
-    if (constant) {
-      impl_->lip_z.assign(m.lip_pairs.size(), Eigen::VectorXd());
-      impl_->skull_z.assign(N, Eigen::VectorXd());
-    }
+    factor_system(x_at, F, h, inertia, reg, next.step, next.time_s);
     ++stats.factorizations;
-    ++profile_.factorizations;
   };
 
   // (A0 + sum_active k_c u u^T)^-1 b from y = A0^-1 b (Woodbury over the lip pairs in contact
@@ -524,11 +560,12 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     // A node pressed onto the bone does not move along its normal at all in the step, so that
     // the step is a descent direction of Phi itself and not only of the filtered residual (with
     // the penalty stiffness instead, backward Euler stalled in the skull press test at 0.03 N).
-    for (int i : pressed)
-      active.push_back({&impl_->skull_z[i], m.free_index[i], -1, t.bone_normal[i % t.n], 0.0, 0.0});
-    for (int i : landing)
-      active.push_back({&impl_->skull_z[i], m.free_index[i], -1, t.bone_normal[i % t.n], 0.0,
-                        -height_above_bone(m, x_at, i)});
+    auto hold_on_bone = [&](int i, double target) {
+      active.push_back(
+          {&impl_->skull_z[i], m.free_index[i], -1, t.bone_normal[i % t.n], 0.0, target});
+    };
+    for (int i : pressed) hold_on_bone(i, 0.0);
+    for (int i : landing) hold_on_bone(i, -height_above_bone(m, x_at, i));
     if (active.empty()) return;
     auto udot = [&](const Active& c, const Eigen::VectorXd& v) {
       double s = 0;
@@ -541,8 +578,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       Eigen::VectorXd u = Eigen::VectorXd::Zero(3 * nf);
       if (c.a >= 0) u.segment<3>(3 * c.a) = c.n;
       if (c.b >= 0) u.segment<3>(3 * c.b) = -c.n;
-      const std::lock_guard lock(factor_mutex());
-      *c.z = impl_->llt.solve(u);
+      impl_->fast.solve(u, *c.z);
       ++profile_.back_substitutions;
     }
     const int na = static_cast<int>(active.size());
@@ -573,6 +609,9 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   const int aa_m = constant ? o.anderson_history : 0;
   std::vector<Eigen::VectorXd> hist_x, hist_g;  // Anderson: free-dof iterates and their steps
   bool step_converged = false;
+  // With the constant matrix the directions come from its single-precision factor, unless one
+  // of them failed the line search: then from the double-precision one for the rest of the step.
+  bool exact = false;
   double last_step = 1.0;  // the line search's last accepted step length
   for (int it = 0; it < max_it && (norm >= o.newton_tolerance_n || (inertia && it == 0)); ++it) {
     stats.iterations = it + 1;
@@ -580,7 +619,9 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     Eigen::VectorXd dx;
     {
       Timer tm(profile_.solve_s);
-      {
+      if (constant && !exact) {
+        impl_->fast.solve(-rf, dx);
+      } else {
         const std::lock_guard lock(factor_mutex());
         dx = (inertia ? impl_->llt : impl_->llt_static).solve(-rf);
       }
@@ -678,6 +719,10 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       step *= 0.5;
     }
     ++fresh;
+    if (!accepted && constant && !exact) {
+      exact = true;
+      continue;
+    }
     if (!accepted) {
       if (!inertia && reg < 1e12) {
         reg = reg == 0 ? 1e5 : 10 * reg;

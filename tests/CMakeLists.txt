@@ -10,3 +10,6 @@ target_compile_definitions(sabiom_tests PRIVATE
   SABIOM_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
 add_dependencies(sabiom_tests sabiom_cli)
 gtest_discover_tests(sabiom_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+# Internal headers of src/ (supernodal_solve.hpp) and CHOLMOD, for the tests of src/ internals.
+target_include_directories(sabiom_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${CHOLMOD_INCLUDE_DIR})
+target_link_libraries(sabiom_tests PRIVATE sabiom_cholmod)

@@ -242,8 +242,12 @@ TEST_F(SpringOscillator, BackwardEulerIsStableFarBeyondTheExplicitLimit) {
   const double w = omega(), h = 100 * 2 / w;
   DynamicsOptions o = conservative(Integrator::BackwardEuler, h);
   // The forces here are ~1e-2 N: the default tolerance (an absolute force) would accept the
-  // warm start x + h v as converged once the mass is near rest.
+  // warm start x + h v as converged once the mass is near rest. Likewise the step tolerance
+  // (0.1 um) against the nanometre motion here: the first iteration's direction comes from the
+  // single-precision factor (relative error ~ float rounding x the condition number, here
+  // 1 + (h w)^2 = 4e4), which the further iterations correct.
   o.newton_tolerance_n = 1e-12;
+  o.newton_step_tolerance_m = 0;
   auto m = make_model(test::spring_tissue(spec_), {}, o);
   Simulator sim(m);
   State s = stretched(*m);
@@ -696,11 +700,12 @@ TEST(FaceDeterminism, BackwardEulerIsBitIdenticalAcrossRunsAndThreadCounts) {
   auto t = test::face_tissue(1);
   const MuscleLoad mu = test::patch_muscle(*t, 61, 6e-3, true);
   const int steps = sanitizer_build() ? 5 : 20;
-  auto run = [&](int threads) {
+  auto run = [&](int threads, bool prepare = false) {
     DynamicsOptions o = options(Integrator::BackwardEuler, 1.0 / 60);
     o.threads = threads;
     auto m = make_model(t, {mu}, o);
     Simulator sim(m);
+    if (prepare) sim.prepare();  // the factorisation before the first step, not in it
     State s = rest_state(*m);
     std::vector<std::uint64_t> hashes;
     for (int k = 0; k < steps; ++k) {
@@ -709,7 +714,7 @@ TEST(FaceDeterminism, BackwardEulerIsBitIdenticalAcrossRunsAndThreadCounts) {
     }
     return hashes;
   };
-  const auto a = run(1), b = run(1), c = run(2);
+  const auto a = run(1), b = run(1), c = run(2), d = run(1, true);
   ASSERT_EQ(a.size(), static_cast<std::size_t>(steps));
   {
     auto m = make_model(t, {mu}, options(Integrator::BackwardEuler, 1.0 / 60));
@@ -718,6 +723,7 @@ TEST(FaceDeterminism, BackwardEulerIsBitIdenticalAcrossRunsAndThreadCounts) {
   for (int k = 0; k < steps; ++k) {
     EXPECT_EQ(a[k], b[k]) << "two runs differ at step " << k + 1;
     EXPECT_EQ(a[k], c[k]) << "1 and 2 threads differ at step " << k + 1;
+    EXPECT_EQ(a[k], d[k]) << "with Simulator::prepare the run differs at step " << k + 1;
   }
 }
 

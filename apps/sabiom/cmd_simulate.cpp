@@ -282,7 +282,8 @@ int run_simulate(const SimulateArgs& a) {
   const PlaybackResult run = play(tissue, rig, timeline, scales, po, write_frame);
   loop_s = seconds_since(t_loop);
   const double simulate_s = run.simulate_s;
-  double output_s = loop_s - simulate_s;
+  const double prepare_s = run.prepare_s;
+  double output_s = loop_s - simulate_s - prepare_s;
   const State& state = run.final_state;
   const State& rest = run.rest_state;
   const std::int64_t steps = run.steps;
@@ -350,7 +351,10 @@ int run_simulate(const SimulateArgs& a) {
                          {"constraints_s", p.constraints_s},
                          {"muscles_s", p.muscles_s},
                          {"checks_s", p.checks_s}};
-    const Json prof = {{"setup_s", setup_s},
+    // setup_s: reading, building the tissue and the model, and prepare_s (the constant system
+    // matrix's factorisation, before the stepping loop); stages: the stepping loop alone.
+    const Json prof = {{"setup_s", setup_s + prepare_s},
+                       {"prepare_s", prepare_s},
                        {"simulate_s", simulate_s},
                        {"output_s", output_s},
                        {"steps", p.steps},
@@ -361,9 +365,10 @@ int run_simulate(const SimulateArgs& a) {
                        {"stages", stages}};
     write_json((fs::path(a.out) / "profile.json").string(), prof);
     std::printf(
-        "profile: setup %.3f s, simulate %.3f s (%lld steps, %lld Newton iterations, %lld "
-        "factorisations, %lld force evaluations, %lld back-substitutions), output %.3f s\n",
-        setup_s, simulate_s, static_cast<long long>(p.steps),
+        "profile: setup %.3f s (of which %.3f s prepare the solver), simulate %.3f s (%lld steps, "
+        "%lld Newton iterations, %lld factorisations, %lld force evaluations, %lld "
+        "back-substitutions), output %.3f s\n",
+        setup_s + prepare_s, prepare_s, simulate_s, static_cast<long long>(p.steps),
         static_cast<long long>(p.newton_iterations), static_cast<long long>(p.factorizations),
         static_cast<long long>(p.force_evaluations), static_cast<long long>(p.back_substitutions),
         output_s);

@@ -44,9 +44,13 @@ struct PlaybackResult {
   int unconverged = 0;  // solves that stopped short of the tolerance
   double worst_residual_n = 0;
   double time_step_s = 0;  // the step used
-  double simulate_s = 0;   // wall time of the stepping loop alone [s]
-  double callback_s = 0;   // wall time in the frame callback [s]
-  StageProfile profile;
+  // Wall time of Simulator::prepare before the loop (the constant system matrix's factorisation)
+  // [s]; its stages are in prepare_profile, not in profile.
+  double prepare_s = 0;
+  double simulate_s = 0;  // wall time of the stepping loop alone [s]
+  double callback_s = 0;  // wall time in the frame callback [s]
+  StageProfile prepare_profile;
+  StageProfile profile;  // the stepping loop's
 };
 
 // A stable time step estimate for the explicit integrators on this model [s].

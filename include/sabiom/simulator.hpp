@@ -60,6 +60,12 @@ class Simulator {
   // unchanged) on numerical failure, sabiom::Error on bad controls.
   StepStats step(State& state, const Controls& controls);
 
+  // Builds now the work that the model's integrator reuses across steps: with backward Euler and
+  // the constant system matrix, its assembly and sparse Cholesky factorisation (at level 1
+  // ~0.2 s, ten steps' worth), which the first step would otherwise do. Optional; the results are
+  // bit-identical either way. Counted in profile() like the step's own work.
+  void prepare();
+
   // Static equilibrium for the muscle inputs held (their force states set to the inputs).
   StepStats solve_static(State& state, const Controls& controls);
 
@@ -69,6 +75,8 @@ class Simulator {
  private:
   StepStats minimize(const State& state, State& next, const std::vector<double>& muscle_force_n,
                      double h, bool inertia);
+  void factor_system(const Eigen::VectorXd& x_at, const std::vector<double>& muscle_force_n,
+                     double h, bool inertia, double reg, std::int64_t step, double time_s);
   struct Impl;
   std::shared_ptr<const Model> model_;
   std::unique_ptr<Impl> impl_;
