@@ -79,7 +79,9 @@ void BM_Step(benchmark::State& st) {
   Simulator sim(m);
   State s = rest_state(*m);
   const Controls c{{1.0}};
-  sim.step(s, c);  // the first step includes the factorisation
+  sim.prepare();   // backward Euler: the constant matrix's factorisation
+  sim.step(s, c);  // (and a first step, outside the timing)
+  sim.reset_profile();
   for (auto _ : st) {
     if (o.integrator == Integrator::Static) {
       st.PauseTiming();
@@ -90,8 +92,14 @@ void BM_Step(benchmark::State& st) {
   }
   st.counters["nodes"] = m->num_nodes();
   st.counters["dt_us"] = o.time_step_s * 1e6;
-  st.counters["iters/step"] = static_cast<double>(sim.profile().newton_iterations) /
-                              static_cast<double>(sim.profile().steps);
+  const StageProfile& p = sim.profile();
+  st.counters["iters/step"] =
+      static_cast<double>(p.newton_iterations) / static_cast<double>(p.steps);
+  // Per back-substitution and per force evaluation [ms] (the timed steps' stage profile).
+  if (p.back_substitutions > 0)
+    st.counters["solve_ms"] = 1e3 * p.solve_s / static_cast<double>(p.back_substitutions);
+  if (p.force_evaluations > 0)
+    st.counters["forces_ms"] = 1e3 * p.forces_s / static_cast<double>(p.force_evaluations);
 }
 // (level, integrator): explicit ones at their stable step, backward Euler at 1/60 s, static per
 // solve.

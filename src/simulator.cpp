@@ -573,13 +573,25 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       if (c.b >= 0) s -= c.n.dot(v.segment<3>(3 * c.b));
       return s;
     };
-    for (const Active& c : active) {
-      if (c.z->size() > 0) continue;  // made on the first contact after a factorisation
-      Eigen::VectorXd u = Eigen::VectorXd::Zero(3 * nf);
-      if (c.a >= 0) u.segment<3>(3 * c.a) = c.n;
-      if (c.b >= 0) u.segment<3>(3 * c.b) = -c.n;
-      impl_->fast.solve(u, *c.z);
-      ++profile_.back_substitutions;
+    // The vectors of the constraints new since the factorisation, solved together: one pass
+    // over the factor for all of them (joy at level 3 makes 205 in 45 batches).
+    std::vector<Eigen::VectorXd*> fresh_z;
+    for (const Active& c : active)
+      if (c.z->size() == 0 && std::find(fresh_z.begin(), fresh_z.end(), c.z) == fresh_z.end())
+        fresh_z.push_back(c.z);
+    if (!fresh_z.empty()) {
+      Eigen::MatrixXd U = Eigen::MatrixXd::Zero(3 * nf, static_cast<int>(fresh_z.size()));
+      for (const Active& c : active) {
+        const auto at = std::find(fresh_z.begin(), fresh_z.end(), c.z);
+        if (at == fresh_z.end()) continue;
+        const int col = static_cast<int>(at - fresh_z.begin());
+        if (c.a >= 0) U.block<3, 1>(3 * c.a, col) = c.n;
+        if (c.b >= 0) U.block<3, 1>(3 * c.b, col) = -c.n;
+      }
+      Eigen::MatrixXd Z;
+      impl_->fast.solve(U, Z);
+      for (std::size_t k = 0; k < fresh_z.size(); ++k) *fresh_z[k] = Z.col(static_cast<int>(k));
+      profile_.back_substitutions += static_cast<std::int64_t>(fresh_z.size());
     }
     const int na = static_cast<int>(active.size());
     Eigen::MatrixXd S(na, na);

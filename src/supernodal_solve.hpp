@@ -29,8 +29,17 @@ class SupernodalSolve {
   [[nodiscard]] std::size_t entries() const { return x_.size(); }
   // x = A^-1 b. Not safe to call on one object from several threads at once (scratch buffer).
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const;
+  // X = A^-1 B, column by column within each supernode, so that the factor is read from memory
+  // once for all columns (then from cache); each column gets the same bits as solve() gives it.
+  void solve(const Eigen::MatrixXd& B, Eigen::MatrixXd& X) const;
 
  private:
+  void sweep(int m) const;
+  // Columns of the scratch start 64-byte aligned, like the first: the vectorised loops then
+  // split every column alike.
+  [[nodiscard]] std::size_t column_stride() const {
+    return (static_cast<std::size_t>(n_) + 15) / 16 * 16;
+  }
   int n_ = 0;
   std::vector<int> super_, pi_, px_, rows_, perm_;
   // Aligned, so that the vectorised loops sum in the same order in every run (determinism).

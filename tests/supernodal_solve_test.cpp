@@ -84,6 +84,21 @@ TEST(SupernodalSolve, AgreesWithCholmodInDoubleAndSolvesInSingleToTheConditionAl
   Eigen::VectorXd again;
   f.solve(b, again);
   EXPECT_EQ(again, xf);
+  // Several right-hand sides at once: each column as solve() gives it alone, to the bit.
+  Eigen::MatrixXd R(A.rows(), 3), X;
+  R.col(0) = b;
+  R.col(1) = Eigen::VectorXd::Ones(A.rows());
+  R.col(2) = -2 * b;
+  f.solve(R, X);
+  ASSERT_EQ(X.rows(), A.rows());
+  ASSERT_EQ(X.cols(), 3);
+  for (int c = 0; c < 3; ++c) {
+    Eigen::VectorXd one;
+    f.solve(Eigen::VectorXd(R.col(c)), one);
+    EXPECT_EQ(Eigen::VectorXd(X.col(c)), one) << "column " << c;
+  }
+  d.solve(R, X);
+  EXPECT_LT((A * X - R).norm() / R.norm(), 1e-12);
   // A second factor assigned over the first replaces it.
   const Eigen::SparseMatrix<double> B = sheet_matrix(12, 1.0);
   Llt llt_b;

@@ -228,6 +228,7 @@ void SimThread::loop() {
       try {
         model = std::make_shared<const Model>(tissue_, rig_.loads(), o);
         sim = std::make_unique<Simulator>(model);
+        sim->prepare();  // while "rebuilding" shows, not as a hitch in the first frame
         if (state.x.size() == 0) state = rest_state(*model);
       } catch (const std::exception& e) {
         failure = e.what();
