@@ -1,4 +1,6 @@
 
+#include <omp.h>
+
 #include <Eigen/CholmodSupport>
 #include <Eigen/Sparse>
 #include <algorithm>
@@ -528,6 +530,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     return res.lpNorm<Eigen::Infinity>();
   };
   const bool constant = inertia && o.system_matrix == SystemMatrix::Constant;
+  const int solve_threads = o.threads > 0 ? o.threads : omp_get_max_threads();
   // Static solve: when a Newton step makes no progress (its Hessian is modified to be definite,
   // and contact switches on and off), the matrix gets a growing multiple of the mass matrix
   // (Levenberg-Marquardt: shorter, more gradient-like steps), relaxed again after good steps.
@@ -589,7 +592,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
         if (c.b >= 0) U.block<3, 1>(3 * c.b, col) = -c.n;
       }
       Eigen::MatrixXd Z;
-      impl_->fast.solve(U, Z);
+      impl_->fast.solve(U, Z, solve_threads);
       for (std::size_t k = 0; k < fresh_z.size(); ++k) *fresh_z[k] = Z.col(static_cast<int>(k));
       profile_.back_substitutions += static_cast<std::int64_t>(fresh_z.size());
     }
@@ -632,7 +635,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     {
       Timer tm(profile_.solve_s);
       if (constant && !exact) {
-        impl_->fast.solve(-rf, dx);
+        impl_->fast.solve(-rf, dx, solve_threads);
       } else {
         const std::lock_guard lock(factor_mutex());
         dx = (inertia ? impl_->llt : impl_->llt_static).solve(-rf);

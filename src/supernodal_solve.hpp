@@ -27,14 +27,21 @@ class SupernodalSolve {
   [[nodiscard]] int size() const { return n_; }
   // Entries of the factor held [-].
   [[nodiscard]] std::size_t entries() const { return x_.size(); }
-  // x = A^-1 b. Not safe to call on one object from several threads at once (scratch buffer).
-  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const;
+  // Share of the factor's entries in the two independent parts [-] (the rest: their ancestors).
+  [[nodiscard]] double parallel_share() const;
+  // x = A^-1 b, on up to `threads` threads (the two independent subtrees of the elimination tree
+  // in parallel). The same bits for any thread count: each part accumulates its updates of the
+  // shared ancestors in its own buffer, added in a fixed order. Not safe to call on one object
+  // from several threads at once (scratch buffers).
+  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x, int threads = 1) const;
   // X = A^-1 B, column by column within each supernode, so that the factor is read from memory
   // once for all columns (then from cache); each column gets the same bits as solve() gives it.
-  void solve(const Eigen::MatrixXd& B, Eigen::MatrixXd& X) const;
+  void solve(const Eigen::MatrixXd& B, Eigen::MatrixXd& X, int threads = 1) const;
 
  private:
-  void sweep(int m) const;
+  void sweep(int m, int threads) const;
+  void forward(const std::vector<int>& supernodes, int m, Scalar* acc, Scalar* t) const;
+  void backward(const std::vector<int>& supernodes, int m, Scalar* t) const;
   // Columns of the scratch start 64-byte aligned, like the first: the vectorised loops then
   // split every column alike.
   [[nodiscard]] std::size_t column_stride() const {
@@ -42,10 +49,14 @@ class SupernodalSolve {
   }
   int n_ = 0;
   std::vector<int> super_, pi_, px_, rows_, perm_;
+  // Supernodes of the two independent parts (subtrees of the elimination tree) and of their
+  // ancestors (`top_`), each in ascending (topological) order; owner_[column]: 0, 1 or 2 (top).
+  std::vector<int> part_[2], top_, top_columns_;
+  std::vector<unsigned char> owner_;
   // Aligned, so that the vectorised loops sum in the same order in every run (determinism).
   using Buffer = std::vector<Scalar, Eigen::aligned_allocator<Scalar>>;
   Buffer x_;
-  mutable Buffer work_, tmp_;
+  mutable Buffer work_, tmp_[2], acc_[2];
 };
 
 extern template class SupernodalSolve<float>;

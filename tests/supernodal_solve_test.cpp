@@ -80,6 +80,12 @@ TEST(SupernodalSolve, AgreesWithCholmodInDoubleAndSolvesInSingleToTheConditionAl
   const double err = relative_error(xf, ref);
   EXPECT_LT(err, 1e-2);
   EXPECT_GT(err, 1e-9);  // it is the float copy that solved
+  // The two independent subtrees hold most of the factor; two threads give the same bits.
+  EXPECT_GT(f.parallel_share(), 0.5);
+  EXPECT_LE(f.parallel_share(), 1.0);
+  Eigen::VectorXd two;
+  f.solve(b, two, 2);
+  EXPECT_EQ(two, xf);
   // Solving again (scratch reused) gives the same bits.
   Eigen::VectorXd again;
   f.solve(b, again);
@@ -97,6 +103,9 @@ TEST(SupernodalSolve, AgreesWithCholmodInDoubleAndSolvesInSingleToTheConditionAl
     f.solve(Eigen::VectorXd(R.col(c)), one);
     EXPECT_EQ(Eigen::VectorXd(X.col(c)), one) << "column " << c;
   }
+  Eigen::MatrixXd X2;
+  f.solve(R, X2, 2);
+  EXPECT_EQ(X2, X);
   d.solve(R, X);
   EXPECT_LT((A * X - R).norm() / R.norm(), 1e-12);
   // A second factor assigned over the first replaces it.

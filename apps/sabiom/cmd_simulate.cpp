@@ -177,6 +177,7 @@ struct SimulateArgs {
   double tolerance_n = 0;        // 0: the engine's default
   double step_tolerance_m = -1;  // < 0: the engine's default
   int max_iterations = 0;        // 0: the engine's default
+  int threads = 1;               // force loops and back-substitutions (0: all cores)
   bool profile = false;
   std::string format = "ply";
   std::string out;
@@ -217,6 +218,7 @@ int run_simulate(const SimulateArgs& a) {
     po.dynamics.newton_max_iterations = a.max_iterations;
     po.dynamics.constant_max_iterations = a.max_iterations;
   }
+  po.dynamics.threads = a.threads;
   if (po.dt_s < 0 || !std::isfinite(po.dt_s)) throw Error("--dt must be > 0");
   const int frames = static_cast<int>(std::lround(duration * a.fps)) + 1;
   {
@@ -437,6 +439,11 @@ void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_r
   cmd->add_option("--max-iterations", a->max_iterations,
                   "Newton iterations per solve at most (backward-euler, static)")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--threads", a->threads,
+                  "Threads of the force loops and the back-substitutions (0: all cores); the "
+                  "result is bit-identical for any count")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--format", a->format, "Frame mesh format: ply or obj")->capture_default_str();
   cmd->add_flag("--profile", a->profile, "Print and write the time per stage (profile.json)");
   cmd->add_flag("--quiet", a->quiet, "No progress lines on stderr");
