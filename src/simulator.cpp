@@ -122,10 +122,11 @@ struct Simulator::Impl {
   // Constant matrix: the lip contact enters as a low-rank update (Woodbury) over the pairs in
   // contact, so the factor holds no contact stiffness: lip_z[k] = A0^-1 u_k, with u_k the free-dof
   // vector of pair k (+n on the upper node, -n on the lower).
-  std::vector<Eigen::VectorXd> lip_z;
+  // (Kept in single precision, like the factor they come from: at level 3 each is 0.76 MB.)
+  std::vector<Eigen::VectorXf> lip_z;
   // Likewise the skull's epsilon-active set: skull_z[i] = A0^-1 n_i e_i for a node i pressed
   // onto the bone (held exactly along the bone normal in the step), made on its first contact.
-  std::vector<Eigen::VectorXd> skull_z;
+  std::vector<Eigen::VectorXf> skull_z;
   bool factored = false;
   bool analysed = false, analysed_static = false;
   double factored_h = 0;
@@ -468,8 +469,8 @@ void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<dou
   }
   if (constant) {
     impl_->fast.assign(llt.factor());
-    impl_->lip_z.assign(m.lip_pairs.size(), Eigen::VectorXd());
-    impl_->skull_z.assign(N, Eigen::VectorXd());
+    impl_->lip_z.assign(m.lip_pairs.size(), Eigen::VectorXf());
+    impl_->skull_z.assign(N, Eigen::VectorXf());
   }
   ++profile_.factorizations;
 }
@@ -543,7 +544,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   // (A0 + sum_active k_c u u^T)^-1 b from y = A0^-1 b (Woodbury over the lip pairs in contact
   // and the nodes pressed onto the bone).
   struct Active {
-    Eigen::VectorXd* z;
+    Eigen::VectorXf* z;
     int a, b;  // free-dof nodes of u = n e_a - n e_b (-1: none)
     Vec3 n;
     double inv_k;   // 1 / stiffness [m/N]; 0: an exact constraint u . step = target
@@ -570,15 +571,15 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     for (int i : pressed) hold_on_bone(i, 0.0);
     for (int i : landing) hold_on_bone(i, -height_above_bone(m, x_at, i));
     if (active.empty()) return;
-    auto udot = [&](const Active& c, const Eigen::VectorXd& v) {
+    auto udot = [&](const Active& c, const auto& v) {
       double s = 0;
-      if (c.a >= 0) s += c.n.dot(v.segment<3>(3 * c.a));
-      if (c.b >= 0) s -= c.n.dot(v.segment<3>(3 * c.b));
+      if (c.a >= 0) s += c.n.dot(v.template segment<3>(3 * c.a).template cast<double>());
+      if (c.b >= 0) s -= c.n.dot(v.template segment<3>(3 * c.b).template cast<double>());
       return s;
     };
     // The vectors of the constraints new since the factorisation, solved together: one pass
     // over the factor for all of them (joy at level 3 makes 205 in 45 batches).
-    std::vector<Eigen::VectorXd*> fresh_z;
+    std::vector<Eigen::VectorXf*> fresh_z;
     for (const Active& c : active)
       if (c.z->size() == 0 && std::find(fresh_z.begin(), fresh_z.end(), c.z) == fresh_z.end())
         fresh_z.push_back(c.z);
@@ -593,7 +594,8 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       }
       Eigen::MatrixXd Z;
       impl_->fast.solve(U, Z, solve_threads);
-      for (std::size_t k = 0; k < fresh_z.size(); ++k) *fresh_z[k] = Z.col(static_cast<int>(k));
+      for (std::size_t k = 0; k < fresh_z.size(); ++k)
+        *fresh_z[k] = Z.col(static_cast<int>(k)).cast<float>();
       profile_.back_substitutions += static_cast<std::int64_t>(fresh_z.size());
     }
     const int na = static_cast<int>(active.size());
@@ -605,7 +607,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       S(p, p) += active[p].inv_k;
     }
     const Eigen::VectorXd c = S.ldlt().solve(w);
-    for (int p = 0; p < na; ++p) yv -= c[p] * *active[p].z;
+    for (int p = 0; p < na; ++p) yv -= c[p] * active[p].z->cast<double>();
   };
   Eigen::VectorXd x = inertia ? y : state.x;  // warm start
   {

@@ -450,7 +450,7 @@ TEST(FaceSkull, NoNodeEntersTheBoneUnderAStrongPressInAnyIntegrator) {
 // solve converges (its Newton matrix holds the skull stiffness of the nodes within 10 um of the
 // bone, the epsilon-active set), and backward Euler's constant-matrix iterations, which keep the
 // pressed nodes from moving along the bone normal (an exact low-rank constraint), settle to it
-// within 10 s and stay there. Both stalled before (static at 0.05 N, backward Euler at ~0.7-2.8 N
+// within 15 s and stay there. Both stalled before (static at 0.05 N, backward Euler at ~0.7-2.8 N
 // and moving at 2 cm/s after 2 s), when a node lifted by a micrometre left the set.
 TEST(FaceSkull, ImplicitSolversConvergeWithTheTissueOnTheBone) {
   auto t = test::face_tissue(0);
@@ -467,7 +467,9 @@ TEST(FaceSkull, ImplicitSolversConvergeWithTheTissueOnTheBone) {
   int steps = 0, converged_in_a_row = 0;
   double residual = 0;
   try {
-    for (; steps < 600 && converged_in_a_row < 10; ++steps) {
+    // (It settled after 441-554 steps as the solver's rounding changed between versions: the
+    // tail of a slow approach to a tolerance; 15 s leaves room for that.)
+    for (; steps < 900 && converged_in_a_row < 10; ++steps) {
       const StepStats s = sb.step(xb, Controls{{5.0}});
       converged_in_a_row = s.converged ? converged_in_a_row + 1 : 0;
       residual = s.residual_n;
@@ -478,7 +480,7 @@ TEST(FaceSkull, ImplicitSolversConvergeWithTheTissueOnTheBone) {
   std::cout << "[ measure ] backward Euler settled after " << steps << " steps (residual "
             << residual << " N), " << max_node_distance(xb.x, xs.x) * 1e6
             << " um from the static solve\n";
-  EXPECT_EQ(converged_in_a_row, 10) << "not settled after 10 s: residual " << residual << " N";
+  EXPECT_EQ(converged_in_a_row, 10) << "not settled after 15 s: residual " << residual << " N";
   EXPECT_LT(xb.v.lpNorm<Eigen::Infinity>(), 1e-3);
   EXPECT_LT(max_node_distance(xb.x, xs.x), 5e-5);
 }

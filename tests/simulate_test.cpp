@@ -479,10 +479,15 @@ TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
   EXPECT_TRUE(m.at("corner_left").contains("angle_above_lateral_deg"));
   EXPECT_TRUE(m.at("lip_opening").contains("left_311_402_change_mm"));
   const auto prof = nlohmann::json::parse(test::read_file(out / "profile.json"));
-  for (const char* key : {"setup_s", "simulate_s", "output_s", "steps", "stages"})
+  for (const char* key : {"setup_s", "prepare_s", "simulate_s", "output_s", "steps", "stages"})
     EXPECT_TRUE(prof.contains(key)) << key;
   EXPECT_EQ(prof.at("steps"), 10);
   EXPECT_TRUE(prof.at("stages").contains("factorization_s"));
+  // Backward Euler's constant matrix is factorised before the stepping loop (in setup_s), not in
+  // it: the loop's stages hold no factorisation.
+  EXPECT_EQ(prof.at("factorizations"), 0);
+  EXPECT_GT(prof.at("prepare_s").get<double>(), 0.0);
+  EXPECT_GE(prof.at("setup_s").get<double>(), prof.at("prepare_s").get<double>());
   // Every iteration evaluates the residual at least once and solves with the factor once.
   EXPECT_GE(prof.at("force_evaluations").get<long long>(),
             prof.at("newton_iterations").get<long long>());
@@ -492,6 +497,14 @@ TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
   // The mesh frames are the skin surface.
   const TriMesh frame = load_mesh((out / "frames" / "frame_0002.ply").string());
   EXPECT_EQ(frame.num_vertices(), fitted(0).tissue->n);
+  // Two threads (force loops and back-substitutions) write the same landmarks to the digit.
+  const fs::path out2 = test::fresh_tmp_dir("joy-2-threads");
+  const auto r2 =
+      run_command(cli("simulate --expression joy --subdivide 0 --duration 0.1 --fps 20 --dt 0.01 "
+                      "--threads 2 --quiet --out " +
+                      shell_quote(out2.string())));
+  ASSERT_EQ(r2.exit_code, 0) << r2.output();
+  EXPECT_EQ(read_lines(out2 / "landmarks.csv"), lm);
 }
 
 TEST(SimulateCli, StaticWithActivationParalysisAndWeakness) {
@@ -595,6 +608,9 @@ TEST(SimulateCli, Errors) {
   const auto usage = run_command(cli("simulate --expression joy"));
   EXPECT_NE(usage.exit_code, 0);
   EXPECT_TRUE(contains(usage.output(), "--out")) << usage.output();
+  const auto threads = run_command(cli("simulate --expression joy --threads -2 --out /tmp/x"));
+  EXPECT_NE(threads.exit_code, 0);
+  EXPECT_TRUE(contains(threads.output(), "--threads")) << threads.output();
 }
 
 }  // namespace
