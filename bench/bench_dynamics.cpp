@@ -64,6 +64,54 @@ void BM_Forces(benchmark::State& st) {
 }
 BENCHMARK(BM_Forces)->DenseRange(0, 3)->Unit(benchmark::kMicrosecond);
 
+// One force term with its energy, as backward Euler's residual evaluates it: BM_ForceTerm/L/T/P,
+// level L, term T (0 springs, 1 volume, 2 restoration, 3 lip tie, 4 lip bending, 5 the muscle,
+// 6 lip contact, 7 damping), P threads of the force loops.
+void BM_ForceTerm(benchmark::State& st) {
+  const auto t = tissue(static_cast<int>(st.range(0)));
+  DynamicsOptions o;
+  o.threads = static_cast<int>(st.range(2));
+  Model m(t, {corner_muscle(*t)}, o);
+  State s = rest_state(m);
+  Eigen::VectorXd f(s.x.size()), v = Eigen::VectorXd::Constant(s.x.size(), 1e-3);
+  double e = 0;
+  const int term = static_cast<int>(st.range(1));
+  for (auto _ : st) {
+    f.setZero();
+    ForceOutput out{&f, &e, nullptr, false};
+    switch (term) {
+      case 0:
+        add_spring_forces(m, s.x, out);
+        break;
+      case 1:
+        add_volume_forces(m, s.x, out);
+        break;
+      case 2:
+        add_restoration_forces(m, s.x, out);
+        break;
+      case 3:
+        add_lip_tie_forces(m, s.x, out);
+        break;
+      case 4:
+        add_lip_bending_forces(m, s.x, out);
+        break;
+      case 5:
+        add_muscle_forces(m, s.x, {1.0}, out);
+        break;
+      case 6:
+        add_lip_contact_forces(m, s.x, out);
+        break;
+      default:
+        add_damping_forces(m, s.x, v, out);
+        break;
+    }
+    benchmark::DoNotOptimize(f.data());
+  }
+}
+BENCHMARK(BM_ForceTerm)
+    ->ArgsProduct({{1, 2}, {0, 1, 2, 3, 4, 5, 6, 7}, {1, 2}})
+    ->Unit(benchmark::kMicrosecond);
+
 void BM_Step(benchmark::State& st) {
   const auto t = tissue(static_cast<int>(st.range(0)));
   DynamicsOptions o;

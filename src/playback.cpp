@@ -101,8 +101,13 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
   res.rest_state = state;
   std::vector<double> act = timeline.at(0.0);
   auto note = [&](const StepStats& st) {
-    res.worst_residual_n = std::max(res.worst_residual_n, st.residual_n);
+    if (st.residual_n > res.worst_residual_n) {
+      res.worst_residual_n = st.residual_n;
+      res.worst_residual_node = st.residual_node;
+      res.worst_residual_t_s = state.time_s;
+    }
     if (!st.converged) ++res.unconverged;
+    if (po.record_steps) res.step_log.push_back({state.step, state.time_s, st});
   };
   for (int f = 0; f < frames; ++f) {
     if (f > 0 || integ == Integrator::Static) {
@@ -116,8 +121,11 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
           same = same && c.input_n[k] == state.muscle[k].force_n;
         if (!same || f == 0) {
           const int inc = increments_for(rig, c, state, po.static_increment);
-          note(solve_static_ramped(sim, state, c, inc));
+          const StepStats st = solve_static_ramped(sim, state, c, inc);
           res.steps += inc;
+          state.time_s = t_frame;
+          state.step = f;
+          note(st);
         }
         state.time_s = t_frame;
         state.step = f;

@@ -770,6 +770,11 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     }
   }
   stats.residual_n = norm;
+  for (int i = 0; i < N && norm > 0; ++i)
+    if (r.segment<3>(3 * i).lpNorm<Eigen::Infinity>() == norm) {
+      stats.residual_node = i;
+      break;
+    }
   stats.converged = norm < o.newton_tolerance_n || step_converged;
   {
     Timer tm(profile_.constraints_s);

@@ -448,7 +448,7 @@ TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
   const fs::path out = test::fresh_tmp_dir("joy");
   const auto r =
       run_command(cli("simulate --expression joy --subdivide 0 --duration 0.1 --fps 20 --dt 0.01 "
-                      "--profile --out " +
+                      "--profile --solver-log --out " +
                       shell_quote(out.string())));
   ASSERT_EQ(r.exit_code, 0) << r.output();
   EXPECT_TRUE(contains(r.err, "frame")) << "progress on stderr: " << r.err;
@@ -494,6 +494,29 @@ TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
   EXPECT_GE(prof.at("back_substitutions").get<long long>(),
             prof.at("newton_iterations").get<long long>());
   EXPECT_GT(prof.at("newton_iterations").get<long long>(), 0);
+  // --solver-log: one row per step, the residual's node named by surface and vertex.
+  const auto sl = read_lines(out / "solver.csv");
+  ASSERT_EQ(sl.size(), 11u);
+  EXPECT_EQ(sl[0],
+            "step,t_s,iterations,residual_n,residual_node,residual_at,step_m,converged,"
+            "factorizations,constrained");
+  for (std::size_t k = 1; k < sl.size(); ++k) {
+    std::vector<std::string> f;
+    std::stringstream row(sl[k]);
+    for (std::string c; std::getline(row, c, ',');) f.push_back(c);
+    ASSERT_EQ(f.size(), 10u) << sl[k];
+    EXPECT_EQ(std::stoi(f[0]), static_cast<int>(k)) << sl[k];
+    EXPECT_NEAR(std::stod(f[1]), 0.01 * static_cast<double>(k), 1e-9) << sl[k];
+    EXPECT_GE(std::stoi(f[2]), 1) << sl[k];
+    const int node = std::stoi(f[4]);
+    if (node >= 0) {
+      const int n = fitted(0).tissue->n;
+      const char* surface[] = {"skin", "fascia", "bone"};
+      EXPECT_EQ(f[5], std::string(surface[node / n]) + " vertex " + std::to_string(node % n));
+    }
+  }
+  EXPECT_TRUE(summary.at("solver").contains("largest_residual_node"));
+  EXPECT_TRUE(summary.at("solver").contains("largest_residual_t_s"));
   // The mesh frames are the skin surface.
   const TriMesh frame = load_mesh((out / "frames" / "frame_0002.ply").string());
   EXPECT_EQ(frame.num_vertices(), fitted(0).tissue->n);

@@ -179,6 +179,7 @@ struct SimulateArgs {
   int max_iterations = 0;        // 0: the engine's default
   int threads = 1;               // force loops and back-substitutions (0: all cores)
   bool profile = false;
+  bool solver_log = false;
   std::string format = "ply";
   std::string out;
   bool quiet = false;
@@ -219,6 +220,7 @@ int run_simulate(const SimulateArgs& a) {
     po.dynamics.constant_max_iterations = a.max_iterations;
   }
   po.dynamics.threads = a.threads;
+  po.record_steps = a.solver_log;
   if (po.dt_s < 0 || !std::isfinite(po.dt_s)) throw Error("--dt must be > 0");
   const int frames = static_cast<int>(std::lround(duration * a.fps)) + 1;
   {
@@ -291,6 +293,11 @@ int run_simulate(const SimulateArgs& a) {
   const std::int64_t steps = run.steps;
   const int unconverged = run.unconverged;
   const double worst_residual = run.worst_residual_n;
+  // A node as the user knows it: its surface and vertex (node = surface x n + vertex).
+  auto node_name = [&](int node) {
+    static const char* names[] = {"skin", "fascia", "bone"};
+    return std::string(names[node / tissue->n]) + " vertex " + std::to_string(node % tissue->n);
+  };
   DynamicsOptions opt = po.dynamics;
   opt.time_step_s = run.time_step_s;
   const auto t_out = Clock::now();
@@ -304,7 +311,11 @@ int run_simulate(const SimulateArgs& a) {
     std::ostringstream s;
     s << (worst_residual > 1e-2 ? "warning: " : "note: ") << unconverged << " of " << steps
       << " solves stopped short of the Newton tolerance " << opt.newton_tolerance_n
-      << " N (largest residual " << worst_residual << " N)";
+      << " N (largest residual " << worst_residual << " N";
+    if (run.worst_residual_node >= 0)
+      s << " at " << node_name(run.worst_residual_node) << ", t = " << run.worst_residual_t_s
+        << " s";
+    s << ")";
     progress(s.str());
   }
   Json muscles = Json::array();
@@ -334,16 +345,38 @@ int run_simulate(const SimulateArgs& a) {
       {"reference", "rest (the neutral pose: no activation)"},
       {"paralysed", paralysed},
       {"weakened", imp.scale},
-      {"solver", {{"unconverged_solves", unconverged}, {"largest_residual_n", worst_residual}}},
+      {"solver",
+       {{"unconverged_solves", unconverged},
+        {"largest_residual_n", worst_residual},
+        {"largest_residual_node",
+         run.worst_residual_node >= 0 ? Json(node_name(run.worst_residual_node)) : Json()},
+        {"largest_residual_t_s", run.worst_residual_t_s}}},
       {"measures", measures_json(m)},
       {"muscles", muscles}};
   write_json((fs::path(a.out) / "summary.json").string(), summary);
+  if (a.solver_log) {
+    const std::string path = (fs::path(a.out) / "solver.csv").string();
+    std::ofstream sl(path);
+    sl << "step,t_s,iterations,residual_n,residual_node,residual_at,step_m,converged,"
+          "factorizations,constrained\n";
+    char buf[256];
+    for (const StepRecord& rec : run.step_log) {
+      const StepStats& st = rec.stats;
+      std::snprintf(buf, sizeof buf, "%lld,%.6f,%d,%.6g,%d,%s,%.6g,%d,%d,%d\n",
+                    static_cast<long long>(rec.step), rec.t_s, st.iterations, st.residual_n,
+                    st.residual_node,
+                    st.residual_node >= 0 ? node_name(st.residual_node).c_str() : "", st.step_m,
+                    st.converged ? 1 : 0, st.factorizations, st.constrained);
+      sl << buf;
+    }
+    if (!sl) throw file_error(path, "cannot write");
+  }
   output_s += seconds_since(t_out);
   std::printf("apex of '%s' at t = %.3f s (%s, level %d), against rest:\n", expr.name.c_str(),
               state.time_s, to_string(integ), tissue->face.subdivision_level);
   print_measures(m);
-  std::printf("wrote %d frames, landmarks.csv, muscles.csv and summary.json to %s\n", frames,
-              a.out.c_str());
+  std::printf("wrote %d frames, landmarks.csv, muscles.csv%s and summary.json to %s\n", frames,
+              a.solver_log ? ", solver.csv" : "", a.out.c_str());
   if (a.profile) {
     const StageProfile& p = run.profile;
     const Json stages = {{"forces_s", p.forces_s},
@@ -446,6 +479,9 @@ void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_r
       ->capture_default_str();
   cmd->add_option("--format", a->format, "Frame mesh format: ply or obj")->capture_default_str();
   cmd->add_flag("--profile", a->profile, "Print and write the time per stage (profile.json)");
+  cmd->add_flag("--solver-log", a->solver_log,
+                "Write solver.csv: per step the iterations, the final largest residual and the "
+                "node where it is, the last step length, converged or not");
   cmd->add_flag("--quiet", a->quiet, "No progress lines on stderr");
   cmd->add_option("--out", a->out, "Output folder")->required();
   cmd->callback([=] { set_run([=] { return run_simulate(*a); }); });

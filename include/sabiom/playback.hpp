@@ -25,6 +25,14 @@ struct PlaybackOptions {
   double dt_s = 0;  // 0: 1/60 s for backward Euler, a stable estimate for the explicit ones [s]
   // Static frames: the load goes up in increments of at most this fraction of F_max per solve.
   double static_increment = 0.25;  // [-]
+  bool record_steps = false;       // keep every step's solver statistics (PlaybackResult::step_log)
+};
+
+// One step (or, for static frames, one equilibrium solve) of a playback.
+struct StepRecord {
+  std::int64_t step = 0;
+  double t_s = 0;  // the time reached [s]
+  StepStats stats;
 };
 
 struct PlaybackFrame {
@@ -43,7 +51,10 @@ struct PlaybackResult {
   std::int64_t steps = 0;
   int unconverged = 0;  // solves that stopped short of the tolerance
   double worst_residual_n = 0;
-  double time_step_s = 0;  // the step used
+  int worst_residual_node = -1;      // where the largest residual was (-1: none)
+  double worst_residual_t_s = 0;     // and when [s]
+  std::vector<StepRecord> step_log;  // with PlaybackOptions::record_steps
+  double time_step_s = 0;            // the step used
   // Wall time of Simulator::prepare before the loop (the constant system matrix's factorisation)
   // [s]; its stages are in prepare_profile, not in profile.
   double prepare_s = 0;

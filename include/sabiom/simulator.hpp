@@ -40,11 +40,12 @@ struct StageProfile {
 struct StepStats {
   int iterations = 0;  // Newton (or chord) iterations
   int factorizations = 0;
-  double residual_n = 0;  // final largest residual force [N]
-  double step_m = 0;      // largest node displacement of the last Newton (chord) step [m]
-  int constrained = 0;    // nodes moved by projections in the last iteration
-  bool converged = true;  // residual below newton_tolerance_n, or step below
-                          // newton_step_tolerance_m
+  double residual_n = 0;   // final largest residual force [N]
+  int residual_node = -1;  // the node where it is (-1: none, a zero residual)
+  double step_m = 0;       // largest node displacement of the last Newton (chord) step [m]
+  int constrained = 0;     // nodes moved by projections in the last iteration
+  bool converged = true;   // residual below newton_tolerance_n, or step below
+                           // newton_step_tolerance_m
 };
 
 class Simulator {
