@@ -1,4 +1,3 @@
-
 #include <omp.h>
 
 #include <Eigen/CholmodSupport>
