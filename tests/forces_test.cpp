@@ -424,5 +424,39 @@ TEST_F(ForcesTest, BlockJacobianHoldsTheSameMatrixAsTheTriplets) {
   }
 }
 
+// The residual's force-only path (per prism corner in parallel, gathered per node) gives the forces
+// and energy of the Jacobian path (serial, prism by prism) to rounding, and the same bits for one
+// and two threads (level 1: enough prisms for the parallel loops).
+TEST(ForcesVolume, ForceOnlyPathAgreesWithTheJacobianPathAndAcrossThreads) {
+  auto t = test::face_tissue(1);
+  DynamicsOptions o1, o2;
+  o1.threads = 1;
+  o2.threads = 2;
+  o1.volume_muscle = o2.volume_muscle = true;
+  const Model m1(t, {}, o1), m2(t, {}, o2);
+  Eigen::VectorXd x = rest_state(m1).x;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0, 3e-4);
+  for (int i = 0; i < m1.num_nodes(); ++i)
+    if (!t->fixed[i])
+      for (int r = 0; r < 3; ++r) x[3 * i + r] += g(rng);
+  auto forces = [&](const Model& m, bool jacobian, double& e) {
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
+    Triplets trip;
+    e = 0;
+    add_volume_forces(m, x, ForceOutput{&f, &e, jacobian ? &trip : nullptr, false});
+    return f;
+  };
+  double e1 = 0, e2 = 0, ej = 0;
+  const Eigen::VectorXd f1 = forces(m1, false, e1), f2 = forces(m2, false, e2),
+                        fj = forces(m1, true, ej);
+  ASSERT_GT(f1.lpNorm<Eigen::Infinity>(), 0);
+  EXPECT_EQ(f1, f2) << "one and two threads differ";
+  EXPECT_EQ(e1, e2);
+  EXPECT_LT((f1 - fj).lpNorm<Eigen::Infinity>(), 1e-12 * f1.lpNorm<Eigen::Infinity>());
+  EXPECT_NEAR(e1, ej, 1e-12 * std::abs(ej));
+  EXPECT_GT(ej, 0);
+}
+
 }  // namespace
 }  // namespace sabiom

@@ -35,6 +35,7 @@ struct AnimateArgs {
   bool wireframe = false;
   int size = 480;
   std::vector<std::string> out;
+  int threads = 1;  // force loops and back-substitutions (0: all cores)
   bool quiet = false;
 };
 
@@ -61,6 +62,7 @@ int run_animate(const AnimateArgs& a) {
   ro.wireframe = a.wireframe;
   PlaybackOptions po;
   po.dynamics.integrator = parse_integrator(a.integrator);
+  po.dynamics.threads = a.threads;
   po.fps = a.fps;
   po.dt_s = a.dt_s;
   const Expression expr = a.pose.load(a.pose.activate.empty() ? "neutral" : "activate");
@@ -140,6 +142,11 @@ void add_animate(CLI::App& app, std::function<void(std::function<int()>)> set_ru
   cmd->add_option("--out", a->out, "Movie files: .mp4 (H.264) and/or .gif; repeatable")
       ->required()
       ->take_all();
+  cmd->add_option("--threads", a->threads,
+                  "Threads of the force loops and the back-substitutions (0: all cores); the "
+                  "result is bit-identical for any count")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_flag("--quiet", a->quiet, "No progress output");
   cmd->callback([=] { set_run([=] { return run_animate(*a); }); });
 }

@@ -47,6 +47,7 @@ struct DemoArgs {
   double dt_s = 1.0 / 60;  // backward Euler step of the movies [s]
   double tolerance_n = 1e-4;
   int max_iterations = 40;
+  int threads = 1;  // force loops and back-substitutions (0: all cores)
   bool movies = true;
   bool muscle_targets = true;
   bool quiet = false;
@@ -296,6 +297,7 @@ int run_demo(const DemoArgs& a) {
   stat.integrator = Integrator::Static;
   stat.newton_tolerance_n = a.tolerance_n;
   stat.newton_max_iterations = a.max_iterations;
+  stat.threads = a.threads;
   const Eigen::VectorXd rest = rest_state(Model(tissue, rig.loads(), stat)).x;
   progress.advance("tissue and rig");
 
@@ -323,6 +325,7 @@ int run_demo(const DemoArgs& a) {
     po.fps = a.fps;
     po.dt_s = a.dt_s;
     po.dynamics.integrator = Integrator::BackwardEuler;
+    po.dynamics.threads = a.threads;
     const PlaybackResult run = play(tissue, rig, tl, {}, po, [&](const PlaybackFrame& f) {
       r.t.push_back(f.t_s);
       r.activation.push_back(f.activation);
@@ -493,6 +496,11 @@ void add_demo(CLI::App& app, std::function<void(std::function<int()>)> set_run) 
   cmd->add_flag("!--no-movies", a->movies, "Skip the MP4 and GIF movies");
   cmd->add_flag("!--no-muscle-targets", a->muscle_targets,
                 "Skip the single-muscle morph targets of the .glb");
+  cmd->add_option("--threads", a->threads,
+                  "Threads of the force loops and the back-substitutions (0: all cores); the "
+                  "result is bit-identical for any count")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_flag("--quiet", a->quiet, "No progress output");
   cmd->callback([=] { set_run([=] { return run_demo(*a); }); });
 }

@@ -40,6 +40,7 @@ struct ExportArgs {
   int max_iterations = 100;     // Newton iterations per solve at most
   std::string weights = "fit";  // fit | activation
   bool arkit = true;
+  int threads = 1;  // force loops and back-substitutions (0: all cores)
   bool quiet = false;
   std::string out;
 };
@@ -178,6 +179,7 @@ int run_export(const ExportArgs& a) {
   sopt.integrator = Integrator::Static;
   sopt.newton_tolerance_n = a.tolerance_n;
   sopt.newton_max_iterations = a.max_iterations;
+  sopt.threads = a.threads;
   auto static_model = std::make_shared<const Model>(tissue, rig.loads(), sopt);
   Simulator static_sim(static_model);
   std::map<std::vector<double>, std::vector<Vec3>> apex_cache;
@@ -237,8 +239,10 @@ int run_export(const ExportArgs& a) {
   dopt.time_step_s = frame_dt / steps_per_frame;
   dopt.newton_tolerance_n = a.tolerance_n;
   dopt.newton_max_iterations = a.max_iterations;
+  dopt.threads = a.threads;
   auto model = std::make_shared<const Model>(tissue, rig.loads(), dopt);
   Simulator sim(model);
+  sim.prepare();
   const int landmarks = tissue->face.landmark_vertices;
   std::vector<std::string> muscle_names = rig.names();
   for (std::size_t e = 0; e < exprs.size(); ++e) {
@@ -342,6 +346,11 @@ void add_export(CLI::App& app, std::function<void(std::function<int()>)> set_run
                   "frame) or activation (|a(t)| / |a(apex)|)")
       ->capture_default_str();
   cmd->add_flag("!--no-arkit", a->arkit, "No ARKit-named alias targets");
+  cmd->add_option("--threads", a->threads,
+                  "Threads of the force loops and the back-substitutions (0: all cores); the "
+                  "result is bit-identical for any count")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_flag("--quiet", a->quiet, "No progress on stderr");
   cmd->add_option("--out", a->out, "Output folder")->required();
   cmd->callback([=] { set_run([=] { return run_export(*a); }); });
