@@ -114,7 +114,8 @@ struct Simulator::Impl {
   };
   Llt llt, llt_static;
   // The constant matrix's factor in single precision: its back-substitutions read half the bytes
-  // (supernodal_solve.hpp). Level 1: 1.1 ms per solve instead of 3.2 (CHOLMOD's, double).
+  // (supernodal_solve.hpp). Level 1: 1.2-2.3 ms per solve against 2.8-3.1 ms for CHOLMOD's
+  // double one (this VM's phases; docs/BENCHMARKS.md), half that again on two threads.
   SupernodalSolve<float> fast;
   std::unique_ptr<BlockJacobian> jx, jv;
   std::unique_ptr<ReducedMatrix> system;
