@@ -161,119 +161,50 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
   }
 }
 
-namespace {
-
-// A prism's corners, volume change, volume gradient and face normals at x.
-struct PrismState {
-  std::array<Vec3, 6> p, g;  // corners; dV/dp per corner
-  Vec3 c;                    // centroid
-  double dV = 0;             // volume change [m^3]
-  Vec3 wt, wb, nt, nb;       // top / bottom triangle: area vectors, unit outward normals
-};
-
-PrismState prism_state(const Model& m, const Eigen::VectorXd& x, int e) {
-  const Prism& pr = m.tissue().prisms[e];
-  PrismState s;
-  s.c = Vec3::Zero();
-  for (int k = 0; k < 6; ++k) {
-    s.p[k] = node(x, pr.nodes[k]);
-    s.c += s.p[k];
-  }
-  s.c /= 6.0;
-  // Volume and its gradient (local corners 0..5).
-  double V = 0;
-  s.g.fill(Vec3::Zero());
-  const auto& p = s.p;
-  for (const auto& tet : m.prism_tet_local[e]) {
-    const int a = tet[0], b = tet[1], cc = tet[2], d = tet[3];
-    const Vec3 e1 = p[b] - p[a], e2 = p[cc] - p[a], e3 = p[d] - p[a];
-    V += e1.cross(e2).dot(e3) / 6.0;
-    const Vec3 gb = e2.cross(e3) / 6.0, gc = e3.cross(e1) / 6.0, gd = e1.cross(e2) / 6.0;
-    s.g[b] += gb;
-    s.g[cc] += gc;
-    s.g[d] += gd;
-    s.g[a] -= gb + gc + gd;
-  }
-  s.dV = V - pr.rest_volume;
-  // Unit normals: top triangle (away from the bone), bottom triangle (toward the bone).
-  s.wt = (p[1] - p[0]).cross(p[2] - p[0]);
-  s.wb = (p[4] - p[3]).cross(p[5] - p[3]);
-  s.nt = s.wt.normalized();
-  s.nb = -s.wb.normalized();
-  return s;
-}
-
-// The force of prism e on its corner k, adding the corner's share of the shape energy.
-inline Vec3 prism_corner_force(const Model& m, int e, const PrismState& s, int k, bool paper,
-                               double& energy) {
-  const double k1 = m.k1[e], k2 = m.k2[e], kE = m.k1_energy[e];
-  const Vec3 dev = s.p[k] - s.c - m.prism_rest_offset[6 * e + k];
-  const Vec3 q = paper ? Vec3(k1 * s.dV * (k < 3 ? s.nt : s.nb)) : Vec3(kE * s.dV * s.g[k]);
-  energy += 0.5 * k2 * dev.squaredNorm();
-  return -q - k2 * dev;
-}
-
-inline bool prism_inactive(const Model& m, int e) {
-  return m.k1[e] == 0 && m.k2[e] == 0 && m.k1_energy[e] == 0;
-}
-
-}  // namespace
-
 void add_volume_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
   const auto& prisms = m.tissue().prisms;
   const int P = static_cast<int>(prisms.size());
   Eigen::VectorXd& f = *out.force;
-  const bool paper = m.options().volume_form == VolumeForm::Paper;
   double energy = 0;
-  if (!wants_jacobian(out)) {
-    // Forces alone (the residual of the implicit solves): per prism corner in parallel, then
-    // gathered per node in a fixed order, bit-identical for any number of threads (as the
-    // springs; the scratch per calling thread, reached through pointers in the loops).
-    thread_local std::vector<Vec3> fc_buffer;
-    thread_local std::vector<double> ec_buffer;
-    if (fc_buffer.size() < 6 * static_cast<std::size_t>(P)) fc_buffer.resize(6 * P);
-    if (ec_buffer.size() < static_cast<std::size_t>(P)) ec_buffer.resize(P);
-    Vec3* const fc = fc_buffer.data();
-    double* const ec = ec_buffer.data();
-    const int threads = m.options().threads > 0 ? m.options().threads : omp_get_max_threads();
-#pragma omp parallel for schedule(static) num_threads(threads) if (P > 2048)
-    for (int e = 0; e < P; ++e) {
-      double ee = 0;
-      if (prism_inactive(m, e)) {
-        for (int k = 0; k < 6; ++k) fc[6 * e + k].setZero();
-      } else {
-        const PrismState st = prism_state(m, x, e);
-        for (int k = 0; k < 6; ++k) fc[6 * e + k] = prism_corner_force(m, e, st, k, paper, ee);
-        ee += 0.5 * m.k1_energy[e] * st.dV * st.dV;
-      }
-      ec[e] = ee;
-    }
-    const int N = m.num_nodes();
-#pragma omp parallel for schedule(static) num_threads(threads) if (N > 4096)
-    for (int i = 0; i < N; ++i) {
-      Vec3 sum = Vec3::Zero();
-      for (int q = m.prism_corner_start[i]; q < m.prism_corner_start[i + 1]; ++q)
-        sum += fc[m.prism_corner[q]];
-      f.segment<3>(3 * i) += sum;
-    }
-    if (out.energy) {
-      for (int e = 0; e < P; ++e) energy += ec[e];
-      *out.energy += energy;
-    }
-    return;
-  }
   for (int e = 0; e < P; ++e) {
-    if (prism_inactive(m, e)) continue;
+    const double k1 = m.k1[e], k2 = m.k2[e];
+    if (k1 == 0 && k2 == 0 && m.k1_energy[e] == 0) continue;
     const Prism& pr = prisms[e];
-    const double k1 = m.k1[e], k2 = m.k2[e], kE = m.k1_energy[e];
-    const PrismState st = prism_state(m, x, e);
-    const auto& p = st.p;
-    const auto& g = st.g;
-    const double dV = st.dV;
-    const Vec3 &wt = st.wt, &wb = st.wb, &nt = st.nt, &nb = st.nb;
+    std::array<Vec3, 6> p;
+    Vec3 c = Vec3::Zero();
+    for (int k = 0; k < 6; ++k) {
+      p[k] = node(x, pr.nodes[k]);
+      c += p[k];
+    }
+    c /= 6.0;
+    // Volume and its gradient (local corners 0..5).
+    double V = 0;
+    std::array<Vec3, 6> g;
+    g.fill(Vec3::Zero());
     const auto& tl = m.prism_tet_local[e];
-    for (int k = 0; k < 6; ++k)
-      f.segment<3>(3 * pr.nodes[k]) += prism_corner_force(m, e, st, k, paper, energy);
+    for (const auto& tet : tl) {
+      const int a = tet[0], b = tet[1], cc = tet[2], d = tet[3];
+      const Vec3 e1 = p[b] - p[a], e2 = p[cc] - p[a], e3 = p[d] - p[a];
+      V += e1.cross(e2).dot(e3) / 6.0;
+      const Vec3 gb = e2.cross(e3) / 6.0, gc = e3.cross(e1) / 6.0, gd = e1.cross(e2) / 6.0;
+      g[b] += gb;
+      g[cc] += gc;
+      g[d] += gd;
+      g[a] -= gb + gc + gd;
+    }
+    const double dV = V - pr.rest_volume;
+    const double kE = m.k1_energy[e];
+    const bool paper = m.options().volume_form == VolumeForm::Paper;
+    // Unit normals: top triangle (away from the bone), bottom triangle (toward the bone).
+    const Vec3 wt = (p[1] - p[0]).cross(p[2] - p[0]);
+    const Vec3 wb = (p[4] - p[3]).cross(p[5] - p[3]);
+    const Vec3 nt = wt.normalized(), nb = -wb.normalized();
+    for (int k = 0; k < 6; ++k) {
+      const Vec3 dev = p[k] - c - m.prism_rest_offset[6 * e + k];
+      const Vec3 q = paper ? Vec3(k1 * dV * (k < 3 ? nt : nb)) : Vec3(kE * dV * g[k]);
+      f.segment<3>(3 * pr.nodes[k]) += -q - k2 * dev;
+      energy += 0.5 * k2 * dev.squaredNorm();
+    }
     energy += 0.5 * kE * dV * dV;
     if (wants_jacobian(out)) {
       // Hessian of the prism volume, H[a][b] = d g_a / d p_b, summed over its tets.

@@ -218,16 +218,6 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
     incidence_spring[fill[t.springs[k].i]++] = k;
     incidence_spring[fill[t.springs[k].j]++] = k;
   }
-  prism_corner_start.assign(N + 1, 0);
-  for (const Prism& pr : t.prisms)
-    for (int node : pr.nodes) ++prism_corner_start[node + 1];
-  for (int i = 0; i < N; ++i) prism_corner_start[i + 1] += prism_corner_start[i];
-  prism_corner.resize(prism_corner_start[N]);
-  {
-    std::vector<int> at(prism_corner_start.begin(), prism_corner_start.end() - 1);
-    for (int e = 0; e < static_cast<int>(t.prisms.size()); ++e)
-      for (int k = 0; k < 6; ++k) prism_corner[at[t.prisms[e].nodes[k]]++] = 6 * e + k;
-  }
   for (std::size_t k = 0; k < lip_pairs.size(); ++k) {
     double sum = 0;
     int cnt = 0;

@@ -424,9 +424,8 @@ TEST_F(ForcesTest, BlockJacobianHoldsTheSameMatrixAsTheTriplets) {
   }
 }
 
-// The residual's force-only path (per prism corner in parallel, gathered per node) gives the forces
-// and energy of the Jacobian path (serial, prism by prism) to rounding, and the same bits for one
-// and two threads (level 1: enough prisms for the parallel loops).
+// The residual's force-only path gives the forces and energy of the Jacobian path to rounding, and
+// the same bits for one and two threads (level 1, the muscle layer's prisms on).
 TEST(ForcesVolume, ForceOnlyPathAgreesWithTheJacobianPathAndAcrossThreads) {
   auto t = test::face_tissue(1);
   DynamicsOptions o1, o2;

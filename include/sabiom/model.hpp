@@ -178,8 +178,6 @@ class Model {
   std::vector<Vec3> bend_rest;
   // Spring incidence (CSR): for node i, the springs touching it.
   std::vector<int> incidence_start, incidence_spring;
-  // Prism corner incidence (CSR): for node i, the prism corners (6 e + k) at it, ascending.
-  std::vector<int> prism_corner_start, prism_corner;
 
  private:
   std::shared_ptr<const Tissue> tissue_;
