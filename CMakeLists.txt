@@ -12,6 +12,12 @@ endif()
 option(SABIOM_BUILD_TESTS "Build the tests" ON)
 option(SABIOM_BUILD_BENCH "Build the benchmarks" ON)
 option(SABIOM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# -march=native: the vector units of the CPU that builds it (AVX2 and FMA instead of x86-64's
+# SSE2; AVX-512 stays off: GCC 12 reports maybe-uninitialized false positives in Eigen's AVX-512
+# reductions, and 512-bit vectors gained nothing here). Joy at level 1: the stepping loop 10-15 % faster (docs/BENCHMARKS.md). Turn
+# it off for binaries that must run on other CPUs. Results stay bit-identical across runs and
+# thread counts on one build, but may differ in the last bits between builds with and without.
+option(SABIOM_NATIVE "Optimise for the CPU that builds it (-march=native)" ON)
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -56,6 +62,16 @@ target_include_directories(sabiom PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_options(sabiom PRIVATE ${SABIOM_WARNINGS})
+if(SABIOM_NATIVE)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag("-march=native -mno-avx512f" SABIOM_HAS_MARCH_NATIVE)
+  if(SABIOM_HAS_MARCH_NATIVE)
+    # PUBLIC: everything that includes the headers must agree on Eigen's vector alignment.
+    target_compile_options(sabiom PUBLIC -march=native -mno-avx512f)
+  else()
+    message(WARNING "SABIOM_NATIVE: ${CMAKE_CXX_COMPILER_ID} does not take -march=native; building for the generic CPU")
+  endif()
+endif()
 target_compile_definitions(sabiom PRIVATE SABIOM_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/sabiom"
   SABIOM_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 target_link_libraries(sabiom PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json

@@ -503,8 +503,9 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
     half_width = std::max(half_width, (t.rest[v] - camera.target).dot(into));
   auto clip_at = [&](int step) {
     const double offset = step * 0.35 * half_width;
-    Eigen::Vector4d plane;
-    plane << -into, into.dot(camera.target) + offset;
+    // (Element by element: GCC 12 with AVX reports the comma initialiser's 4-wide packet
+    // reads of a Vec3 as out of bounds.)
+    Eigen::Vector4d plane(-into.x(), -into.y(), -into.z(), into.dot(camera.target) + offset);
     return plane;
   };
 
@@ -561,8 +562,7 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
   if (muscles) {
     std::optional<Eigen::Vector4d> keep;   // only on the cut-away side: elsewhere they would
     if (cut == Cutaway::Clip && L.skin) {  // poke through the skin
-      keep = Eigen::Vector4d::Zero();
-      *keep << into, -into.dot(camera.target);
+      keep = Eigen::Vector4d(into.x(), into.y(), into.z(), -into.dot(camera.target));
     }
     for (std::size_t k = 0; k < rig->muscles.size(); ++k) {
       const Muscle& mu = rig->muscles[k];

@@ -628,7 +628,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   bool step_converged = false;
   // With the constant matrix the directions come from its single-precision factor, unless one
   // of them failed the line search: then from the double-precision one for the rest of the step.
-  bool exact = false;
+  bool exact = o.solve_precision == SolvePrecision::Double;
   double last_step = 1.0;  // the line search's last accepted step length
   for (int it = 0; it < max_it && (norm >= o.newton_tolerance_n || (inertia && it == 0)); ++it) {
     stats.iterations = it + 1;
@@ -738,6 +738,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     ++fresh;
     if (!accepted && constant && !exact) {
       exact = true;
+      ++profile_.double_fallbacks;
       continue;
     }
     if (!accepted) {

@@ -50,7 +50,6 @@ void SupernodalSolve<Scalar>::assign(const cholmod_factor& L) {
   // Split off the largest subtree's root into the shared top until the remaining subtrees
   // share out best between two parts (longest-processing-time first); keep the best split by
   // the two-thread cost top + larger part.
-  std::vector<int> top, best_top;
   std::vector<unsigned char> best_bin;
   std::vector<int> best_candidates;
   double top_work = 0, best_cost = subtree.empty() ? 0 : 1e300;
@@ -68,13 +67,11 @@ void SupernodalSolve<Scalar>::assign(const cholmod_factor& L) {
     const double cost = top_work + std::max(load[0], load[1]);
     if (cost < best_cost) {
       best_cost = cost;
-      best_top = top;
       best_candidates = candidates;
       best_bin = bin;
     }
     const int c = candidates.front();
     candidates.erase(candidates.begin());
-    top.push_back(c);
     top_work += px[c + 1] - px[c];
     candidates.insert(candidates.end(), children[c].begin(), children[c].end());
   }
@@ -140,6 +137,12 @@ void SupernodalSolve<Scalar>::solve(const Eigen::MatrixXd& B, Eigen::MatrixXd& X
       X(perm_[k], c) = static_cast<double>(work_[static_cast<std::size_t>(c) * ld + k]);
 }
 
+template <typename Scalar>
+typename SupernodalSolve<Scalar>::Extent SupernodalSolve<Scalar>::extent(int s) const {
+  const int k1 = super_[s], nc = super_[s + 1] - k1, nr = pi_[s + 1] - pi_[s];
+  return {k1, nc, nr, nr - nc, rows_.data() + pi_[s], x_.data() + px_[s]};
+}
+
 // Forward substitution (L y = P b) over `supernodes` (ascending) for the `m` columns in work_:
 // each supernode's diagonal block, then its update of the rows below it; updates of the shared
 // top's rows go to `acc` when given.
@@ -151,10 +154,7 @@ void SupernodalSolve<Scalar>::forward(const std::vector<int>& supernodes, int m,
   using Block = Eigen::Map<const Mat, 0, Eigen::OuterStride<>>;
   const std::size_t ld = column_stride();
   for (int s : supernodes) {
-    const int k1 = super_[s], nc = super_[s + 1] - k1;
-    const int* r = rows_.data() + pi_[s];
-    const int nr = pi_[s + 1] - pi_[s], nb = nr - nc;
-    const Scalar* X = x_.data() + px_[s];
+    const auto [k1, nc, nr, nb, r, X] = extent(s);
     for (int c = 0; c < m; ++c) {
       Scalar* w = work_.data() + static_cast<std::size_t>(c) * ld;
       Eigen::Map<Vec> y1(w + k1, nc);
@@ -189,11 +189,7 @@ void SupernodalSolve<Scalar>::backward(const std::vector<int>& supernodes, int m
   using Block = Eigen::Map<const Mat, 0, Eigen::OuterStride<>>;
   const std::size_t ld = column_stride();
   for (auto it = supernodes.rbegin(); it != supernodes.rend(); ++it) {
-    const int s = *it;
-    const int k1 = super_[s], nc = super_[s + 1] - k1;
-    const int* r = rows_.data() + pi_[s];
-    const int nr = pi_[s + 1] - pi_[s], nb = nr - nc;
-    const Scalar* X = x_.data() + px_[s];
+    const auto [k1, nc, nr, nb, r, X] = extent(*it);
     for (int c = 0; c < m; ++c) {
       Scalar* w = work_.data() + static_cast<std::size_t>(c) * ld;
       Eigen::Map<Vec> y1(w + k1, nc);

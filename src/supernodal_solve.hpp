@@ -39,6 +39,14 @@ class SupernodalSolve {
   void solve(const Eigen::MatrixXd& B, Eigen::MatrixXd& X, int threads = 1) const;
 
  private:
+  // Supernode s: its first column, columns, rows (the diagonal block's included), rows below
+  // the diagonal block, row indices and entries (column-major, leading dimension nr).
+  struct Extent {
+    int k1, nc, nr, nb;
+    const int* rows;
+    const Scalar* x;
+  };
+  [[nodiscard]] Extent extent(int s) const;
   void sweep(int m, int threads) const;
   void forward(const std::vector<int>& supernodes, int m, Scalar* acc, Scalar* t) const;
   void backward(const std::vector<int>& supernodes, int m, Scalar* t) const;

@@ -730,6 +730,48 @@ TEST(FaceDeterminism, BackwardEulerIsBitIdenticalAcrossRunsAndThreadCounts) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Precision of the constant matrix's back-substitutions.
+
+namespace {
+struct PrecisionRun {
+  State state;
+  StageProfile profile;
+};
+PrecisionRun run_precision(const std::shared_ptr<const Tissue>& t, const MuscleLoad& mu,
+                           DynamicsOptions o, SolvePrecision p, int steps, double input_n) {
+  o.solve_precision = p;
+  auto m = make_model(t, {mu}, o);
+  Simulator sim(m);
+  State s = rest_state(*m);
+  for (int k = 0; k < steps; ++k) sim.step(s, Controls{{input_n}});
+  return {s, sim.profile()};
+}
+double largest_difference_m(const State& a, const State& b) {
+  double d = 0;
+  for (Eigen::Index i = 0; i < a.x.size() / 3; ++i)
+    d = std::max(d, (a.x.segment<3>(3 * i) - b.x.segment<3>(3 * i)).norm());
+  return d;
+}
+}  // namespace
+
+// Converged steps reach the same motion whether the directions come from the single- or the
+// double-precision factor: the float direction is only the preconditioner of the iteration.
+TEST(FaceSolvePrecision, SingleAndDoubleDirectionsReachTheSameConvergedMotion) {
+  auto t = test::face_tissue(0);
+  const MuscleLoad mu = test::patch_muscle(*t, 61, 6e-3, true);
+  DynamicsOptions o = options(Integrator::BackwardEuler, 1.0 / 60);
+  o.constant_max_iterations = 200;
+  o.newton_step_tolerance_m = 1e-10;
+  const int steps = 10;
+  const PrecisionRun a = run_precision(t, mu, o, SolvePrecision::Single, steps, 0.5);
+  const PrecisionRun b = run_precision(t, mu, o, SolvePrecision::Double, steps, 0.5);
+  EXPECT_EQ(b.profile.double_fallbacks, 0);
+  const auto m = make_model(t, {mu}, o);
+  EXPECT_GT(largest_difference_m(a.state, rest_state(*m)), 1e-4) << "the load moved nothing";
+  EXPECT_LT(largest_difference_m(a.state, b.state), 1e-6);
+}
+
+// ---------------------------------------------------------------------------------------------
 // Failures: non-finite state and input.
 
 TEST(FaceFailures, NonFinitePositionThrowsNamingStepTimeNodeAndRemedy) {

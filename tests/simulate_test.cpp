@@ -494,6 +494,7 @@ TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
   EXPECT_GE(prof.at("back_substitutions").get<long long>(),
             prof.at("newton_iterations").get<long long>());
   EXPECT_GT(prof.at("newton_iterations").get<long long>(), 0);
+  EXPECT_GE(prof.at("double_fallbacks").get<long long>(), 0);
   // --solver-log: one row per step, the residual's node named by surface and vertex.
   const auto sl = read_lines(out / "solver.csv");
   ASSERT_EQ(sl.size(), 11u);
@@ -528,6 +529,29 @@ TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
                       shell_quote(out2.string())));
   ASSERT_EQ(r2.exit_code, 0) << r2.output();
   EXPECT_EQ(read_lines(out2 / "landmarks.csv"), lm);
+  // Double-precision back-substitutions: the same motion within a micrometre (the two iterations
+  // may stop at slightly different points; here they agree to the CSV's 0.01 um).
+  const fs::path out3 = test::fresh_tmp_dir("joy-double");
+  const auto r3 =
+      run_command(cli("simulate --expression joy --subdivide 0 --duration 0.1 --fps 20 --dt 0.01 "
+                      "--precision double --profile --quiet --out " +
+                      shell_quote(out3.string())));
+  ASSERT_EQ(r3.exit_code, 0) << r3.output();
+  const auto lm3 = read_lines(out3 / "landmarks.csv");
+  ASSERT_EQ(lm3.size(), lm.size());
+  double largest_um = 0;
+  for (std::size_t k = 1; k < lm.size(); ++k) {
+    std::stringstream a(lm[k]), b(lm3[k]);
+    std::vector<double> fa, fb;
+    for (std::string c; std::getline(a, c, ',');) fa.push_back(std::stod(c));
+    for (std::string c; std::getline(b, c, ',');) fb.push_back(std::stod(c));
+    ASSERT_EQ(fa.size(), 5u);
+    ASSERT_EQ(fb.size(), 5u);
+    for (int c = 2; c < 5; ++c) largest_um = std::max(largest_um, 1e3 * std::abs(fa[c] - fb[c]));
+  }
+  EXPECT_LT(largest_um, 1.0);
+  const auto prof3 = nlohmann::json::parse(test::read_file(out3 / "profile.json"));
+  EXPECT_EQ(prof3.at("double_fallbacks"), 0);
 }
 
 TEST(SimulateCli, StaticWithActivationParalysisAndWeakness) {
@@ -634,6 +658,10 @@ TEST(SimulateCli, Errors) {
   const auto threads = run_command(cli("simulate --expression joy --threads -2 --out /tmp/x"));
   EXPECT_NE(threads.exit_code, 0);
   EXPECT_TRUE(contains(threads.output(), "--threads")) << threads.output();
+  const auto precision =
+      run_command(cli("simulate --expression joy --precision half --out /tmp/x"));
+  EXPECT_NE(precision.exit_code, 0);
+  EXPECT_TRUE(contains(precision.output(), "--precision 'half'")) << precision.output();
 }
 
 }  // namespace

@@ -26,6 +26,14 @@ std::string fixed(double v, int precision) {
   return b;
 }
 
+void add_threads_option(CLI::App& app, int& threads) {
+  app.add_option("--threads", threads,
+                 "Threads of the force loops and the back-substitutions (0: all cores); the "
+                 "result is bit-identical for any count")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+}
+
 void ActivationArgs::add_to(CLI::App& app) {
   app.add_option(
       "--expression", expression,

@@ -142,11 +142,7 @@ void add_animate(CLI::App& app, std::function<void(std::function<int()>)> set_ru
   cmd->add_option("--out", a->out, "Movie files: .mp4 (H.264) and/or .gif; repeatable")
       ->required()
       ->take_all();
-  cmd->add_option("--threads", a->threads,
-                  "Threads of the force loops and the back-substitutions (0: all cores); the "
-                  "result is bit-identical for any count")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  add_threads_option(*cmd, a->threads);
   cmd->add_flag("--quiet", a->quiet, "No progress output");
   cmd->callback([=] { set_run([=] { return run_animate(*a); }); });
 }

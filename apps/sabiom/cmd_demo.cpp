@@ -496,11 +496,7 @@ void add_demo(CLI::App& app, std::function<void(std::function<int()>)> set_run) 
   cmd->add_flag("!--no-movies", a->movies, "Skip the MP4 and GIF movies");
   cmd->add_flag("!--no-muscle-targets", a->muscle_targets,
                 "Skip the single-muscle morph targets of the .glb");
-  cmd->add_option("--threads", a->threads,
-                  "Threads of the force loops and the back-substitutions (0: all cores); the "
-                  "result is bit-identical for any count")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  add_threads_option(*cmd, a->threads);
   cmd->add_flag("--quiet", a->quiet, "No progress output");
   cmd->callback([=] { set_run([=] { return run_demo(*a); }); });
 }

@@ -346,11 +346,7 @@ void add_export(CLI::App& app, std::function<void(std::function<int()>)> set_run
                   "frame) or activation (|a(t)| / |a(apex)|)")
       ->capture_default_str();
   cmd->add_flag("!--no-arkit", a->arkit, "No ARKit-named alias targets");
-  cmd->add_option("--threads", a->threads,
-                  "Threads of the force loops and the back-substitutions (0: all cores); the "
-                  "result is bit-identical for any count")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  add_threads_option(*cmd, a->threads);
   cmd->add_flag("--quiet", a->quiet, "No progress on stderr");
   cmd->add_option("--out", a->out, "Output folder")->required();
   cmd->callback([=] { set_run([=] { return run_export(*a); }); });

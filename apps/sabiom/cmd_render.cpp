@@ -41,6 +41,7 @@ struct RenderArgs {
   double tolerance_n = 1e-4;  // static solve: largest residual force [N]
   int max_iterations = 60;    // Newton iterations per load increment
   int increments = 0;         // 0: a quarter of F_max per increment at most
+  int threads = 1;            // force loops (0: all cores)
   std::string out;
   bool quiet = false;
 };
@@ -109,6 +110,7 @@ int run_render(const RenderArgs& a) {
   opt.integrator = Integrator::Static;
   opt.newton_tolerance_n = a.tolerance_n;
   opt.newton_max_iterations = a.max_iterations;
+  opt.threads = a.threads;
   auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
   State state = rest_state(*model);
   const Eigen::VectorXd rest = state.x;
@@ -210,6 +212,7 @@ void add_render(CLI::App& app, std::function<void(std::function<int()>)> set_run
                   "Static solve: Newton iterations per load increment at most")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  add_threads_option(*cmd, a->threads);
   cmd->add_option("--increments", a->increments,
                   "Static solve: load increments (default: steps of at most F_max / 4)")
       ->check(CLI::PositiveNumber);

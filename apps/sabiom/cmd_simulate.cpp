@@ -173,11 +173,12 @@ struct SimulateArgs {
   double duration_s = 0;  // 0: the expression's
   double fps = 30;
   std::string integrator = "backward-euler";
-  double dt_s = 0;               // 0: the integrator's default
-  double tolerance_n = 0;        // 0: the engine's default
-  double step_tolerance_m = -1;  // < 0: the engine's default
-  int max_iterations = 0;        // 0: the engine's default
-  int threads = 1;               // force loops and back-substitutions (0: all cores)
+  double dt_s = 0;                   // 0: the integrator's default
+  double tolerance_n = 0;            // 0: the engine's default
+  double step_tolerance_m = -1;      // < 0: the engine's default
+  int max_iterations = 0;            // 0: the engine's default
+  int threads = 1;                   // force loops and back-substitutions (0: all cores)
+  std::string precision = "single";  // the constant matrix's back-substitutions
   bool profile = false;
   bool solver_log = false;
   std::string format = "ply";
@@ -220,6 +221,11 @@ int run_simulate(const SimulateArgs& a) {
     po.dynamics.constant_max_iterations = a.max_iterations;
   }
   po.dynamics.threads = a.threads;
+  if (a.precision == "double") {
+    po.dynamics.solve_precision = SolvePrecision::Double;
+  } else if (a.precision != "single") {
+    throw Error("--precision '" + a.precision + "': choose single or double");
+  }
   po.record_steps = a.solver_log;
   if (po.dt_s < 0 || !std::isfinite(po.dt_s)) throw Error("--dt must be > 0");
   const int frames = static_cast<int>(std::lround(duration * a.fps)) + 1;
@@ -397,6 +403,7 @@ int run_simulate(const SimulateArgs& a) {
                        {"factorizations", p.factorizations},
                        {"force_evaluations", p.force_evaluations},
                        {"back_substitutions", p.back_substitutions},
+                       {"double_fallbacks", p.double_fallbacks},
                        {"stages", stages}};
     write_json((fs::path(a.out) / "profile.json").string(), prof);
     std::printf(
@@ -472,10 +479,10 @@ void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_r
   cmd->add_option("--max-iterations", a->max_iterations,
                   "Newton iterations per solve at most (backward-euler, static)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--threads", a->threads,
-                  "Threads of the force loops and the back-substitutions (0: all cores); the "
-                  "result is bit-identical for any count")
-      ->check(CLI::NonNegativeNumber)
+  add_threads_option(*cmd, a->threads);
+  cmd->add_option("--precision", a->precision,
+                  "Back-substitutions of backward Euler's constant matrix: single (its float "
+                  "copy, a direction that fails the line search redone in double) or double")
       ->capture_default_str();
   cmd->add_option("--format", a->format, "Frame mesh format: ply or obj")->capture_default_str();
   cmd->add_flag("--profile", a->profile, "Print and write the time per stage (profile.json)");

@@ -24,6 +24,10 @@ void write_text(const std::string& path, const std::string& text);
 // blank, a measure that could not be made).
 [[nodiscard]] std::string fixed(double v, int precision = 4);
 
+// --threads N of the commands that simulate: the force loops and the back-substitutions (0: all
+// cores); the result is bit-identical for any count.
+void add_threads_option(CLI::App& app, int& threads);
+
 // Options shared by the commands that build a face: --face, --landmarks, --scale, --subdivide.
 struct FaceArgs {
   std::string face;       // empty: the default MediaPipe face

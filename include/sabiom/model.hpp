@@ -73,6 +73,18 @@ enum class SystemMatrix {
   Tangent,
 };
 
+// Arithmetic of the constant system matrix's back-substitutions (SystemMatrix::Constant).
+enum class SolvePrecision {
+  // A single-precision copy of the factor: half the bytes read per solve (the solve is bound by
+  // memory traffic), while the residual, the line search and the state stay in double. A
+  // direction that fails the line search is redone with the double factor for the rest of that
+  // step (counted in StageProfile::double_fallbacks).
+  Single,
+  // CHOLMOD's double-precision factor for every direction (the contact vectors of the Woodbury
+  // updates are still solved and stored in single precision).
+  Double,
+};
+
 struct DynamicsOptions {
   Integrator integrator = Integrator::BackwardEuler;
   double time_step_s = 1.0 / 60.0;  // [s]
@@ -119,6 +131,7 @@ struct DynamicsOptions {
   double skull_contact_factor = 20.0;  // implicit skull penalty / node's spring stiffness [-]
   // Newton (backward Euler, static): stop when the largest residual force is below this [N]
   SystemMatrix system_matrix = SystemMatrix::Constant;
+  SolvePrecision solve_precision = SolvePrecision::Single;
   double newton_tolerance_n = 1e-5;
   // ... or when the largest node displacement of a Newton (chord) step is below this [m]: the
   // iterate is then within about this distance of the solution (0: residual test only).

@@ -35,6 +35,9 @@ struct StageProfile {
   std::int64_t factorizations = 0;
   std::int64_t force_evaluations = 0;   // residual evaluations (line-search trials included)
   std::int64_t back_substitutions = 0;  // solves with the factor (contact updates included)
+  // Single-precision directions that failed the line search, after which the step went on with
+  // the double-precision factor (SolvePrecision::Single).
+  std::int64_t double_fallbacks = 0;
 };
 
 struct StepStats {
