@@ -62,6 +62,11 @@ target_include_directories(sabiom PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_options(sabiom PRIVATE ${SABIOM_WARNINGS})
+# sqrt without errno, and floating-point operations that may be computed on both sides of a
+# selection, so that loops with sqrt and selections vectorise (the spring forces). Neither changes
+# a result: nothing here reads errno or traps floating-point exceptions (NaN and infinity are
+# found by value, Simulator's checks).
+target_compile_options(sabiom PRIVATE -fno-math-errno -fno-trapping-math)
 if(SABIOM_NATIVE)
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag("-march=native -mno-avx512f" SABIOM_HAS_MARCH_NATIVE)

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <sabiom/forces.hpp>
 #include <stdexcept>
+#include <type_traits>
 
 namespace sabiom {
 
@@ -109,34 +110,79 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
   // grow and trim its heap every time, and the page faults cost as much as the springs did.
   // (Named through pointers inside the parallel loops: there a thread_local name would be the
   // worker thread's own, empty, buffer.)
-  thread_local std::vector<Vec3> fs_buffer;
-  thread_local std::vector<double> es_buffer;
-  if (fs_buffer.size() < static_cast<std::size_t>(S)) fs_buffer.resize(S);
+  thread_local std::vector<double> fs_buffer, es_buffer;
+  if (fs_buffer.size() < 3 * static_cast<std::size_t>(S)) fs_buffer.resize(3 * S);
   if (out.energy && es_buffer.size() < static_cast<std::size_t>(S)) es_buffer.resize(S);
-  Vec3* const fs = fs_buffer.data();
+  // Structure of arrays (the x, y and z components of the springs' forces), so that the loop
+  // below runs on the vector units.
+  double* const fx = fs_buffer.data();
+  double* const fy = fx + S;
+  double* const fz = fy + S;
   double* const es = es_buffer.data();
+  const double* const xp = x.data();
+  const Spring* const sp = springs.data();
+  const bool biphasic = o.spring_law == SpringLaw::Biphasic;
+  const double strain = o.biphasic_strain, factor = o.biphasic_factor;
+  const bool energy = out.energy != nullptr;
   const int threads = m.options().threads > 0 ? m.options().threads : omp_get_max_threads();
-#pragma omp parallel for schedule(static) num_threads(threads) if (S > 4096)
-  for (int k = 0; k < S; ++k) {
-    const Spring& s = springs[k];
-    const Vec3 d = node(x, s.i) - node(x, s.j);
-    const double l = d.norm();
-    const SpringEval e = spring_law(o, s, l);
-    fs[k] = l > 0 ? Vec3(-e.tension * d / l) : Vec3::Zero();
-    if (out.energy) es[k] = e.energy;
-  }
+  // Blocks of springs, each vectorised on its own: a spring takes the same path (vector lanes or
+  // the block's scalar remainder) whatever the thread count, so the bits do not depend on it.
+  constexpr int kBlock = 256;
+  const int blocks = (S + kBlock - 1) / kBlock;
+  auto block = [&](int b, auto with_energy) {
+    const int k1 = std::min(S, (b + 1) * kBlock);
+#pragma omp simd
+    for (int k = b * kBlock; k < k1; ++k) {
+      const Spring& s = sp[k];
+      const double dx = xp[3 * s.i] - xp[3 * s.j];
+      const double dy = xp[3 * s.i + 1] - xp[3 * s.j + 1];
+      const double dz = xp[3 * s.i + 2] - xp[3 * s.j + 2];
+      const double l = std::sqrt(dx * dx + dy * dy + dz * dz);
+      const double c = s.stiffness, ext = l - s.rest_length;
+      // spring_law's two branches, both computed and then selected (no branch: the loop
+      // vectorises)
+      const double ec = strain * s.rest_length, beyond = ext - ec, cf = c * factor;
+      const bool stiff = static_cast<bool>(static_cast<int>(biphasic) & static_cast<int>(ext > ec));
+      const double t_linear = c * ext, t_stiff = c * ec + cf * beyond;
+      const double tension = stiff ? t_stiff : t_linear;
+      const double g = -tension / (l > 0 ? l : 1.0);  // (l = 0: d = 0, no force)
+      fx[k] = g * dx;
+      fy[k] = g * dy;
+      fz[k] = g * dz;
+      if constexpr (decltype(with_energy)::value) {
+        const double e_linear = 0.5 * c * ext * ext;
+        const double e_stiff = 0.5 * c * ec * ec + c * ec * beyond + 0.5 * cf * beyond * beyond;
+        es[k] = stiff ? e_stiff : e_linear;
+      }
+    }
+  };
   const int N = m.num_nodes();
   Eigen::VectorXd& f = *out.force;
+#pragma omp parallel for schedule(static) num_threads(threads) if (S > 4096)
+  for (int b = 0; b < blocks; ++b) {
+    if (energy) {
+      block(b, std::true_type{});
+    } else {
+      block(b, std::false_type{});
+    }
+  }
 #pragma omp parallel for schedule(static) num_threads(threads) if (N > 4096)
   for (int i = 0; i < N; ++i) {
-    Vec3 sum = Vec3::Zero();
+    double sx = 0, sy = 0, sz = 0;
     for (int q = m.incidence_start[i]; q < m.incidence_start[i + 1]; ++q) {
-      const int k = m.incidence_spring[q];
-      sum += springs[k].i == i ? fs[k] : Vec3(-fs[k]);
+      // incidence_oriented: k where the node is the spring's first end, ~k at its second
+      const int e = m.incidence_oriented[q];
+      const int k = e >= 0 ? e : ~e;
+      const double sign = e >= 0 ? 1.0 : -1.0;
+      sx += sign * fx[k];
+      sy += sign * fy[k];
+      sz += sign * fz[k];
     }
-    f.segment<3>(3 * i) += sum;
+    f[3 * i] += sx;
+    f[3 * i + 1] += sy;
+    f[3 * i + 2] += sz;
   }
-  if (out.energy) {
+  if (energy) {
     double e = 0;
     for (int k = 0; k < S; ++k) e += es[k];
     *out.energy += e;
@@ -195,10 +241,15 @@ void add_volume_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
     const double dV = V - pr.rest_volume;
     const double kE = m.k1_energy[e];
     const bool paper = m.options().volume_form == VolumeForm::Paper;
-    // Unit normals: top triangle (away from the bone), bottom triangle (toward the bone).
-    const Vec3 wt = (p[1] - p[0]).cross(p[2] - p[0]);
-    const Vec3 wb = (p[4] - p[3]).cross(p[5] - p[3]);
-    const Vec3 nt = wt.normalized(), nb = -wb.normalized();
+    // Unit normals (the paper's form only): top triangle (away from the bone), bottom triangle
+    // (toward the bone).
+    Vec3 wt = Vec3::Zero(), wb = Vec3::Zero(), nt = Vec3::Zero(), nb = Vec3::Zero();
+    if (paper) {
+      wt = (p[1] - p[0]).cross(p[2] - p[0]);
+      wb = (p[4] - p[3]).cross(p[5] - p[3]);
+      nt = wt.normalized();
+      nb = -wb.normalized();
+    }
     for (int k = 0; k < 6; ++k) {
       const Vec3 dev = p[k] - c - m.prism_rest_offset[6 * e + k];
       const Vec3 q = paper ? Vec3(k1 * dV * (k < 3 ? nt : nb)) : Vec3(kE * dV * g[k]);

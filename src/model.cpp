@@ -213,9 +213,12 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   }
   for (int i = 0; i < N; ++i) incidence_start[i + 1] += incidence_start[i];
   incidence_spring.resize(incidence_start[N]);
+  incidence_oriented.resize(incidence_start[N]);
   std::vector<int> fill(incidence_start.begin(), incidence_start.end() - 1);
   for (int k = 0; k < static_cast<int>(t.springs.size()); ++k) {
+    incidence_oriented[fill[t.springs[k].i]] = k;
     incidence_spring[fill[t.springs[k].i]++] = k;
+    incidence_oriented[fill[t.springs[k].j]] = ~k;
     incidence_spring[fill[t.springs[k].j]++] = k;
   }
   for (std::size_t k = 0; k < lip_pairs.size(); ++k) {

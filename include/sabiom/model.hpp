@@ -189,8 +189,9 @@ class Model {
   std::vector<int> bend_start{0}, bend_node;
   std::vector<double> bend_coef, bend_stiffness;
   std::vector<Vec3> bend_rest;
-  // Spring incidence (CSR): for node i, the springs touching it.
-  std::vector<int> incidence_start, incidence_spring;
+  // Spring incidence (CSR): for node i, the springs touching it; incidence_oriented holds the
+  // same spring k where i is its first end (Spring::i) and ~k (negative) where it is the second.
+  std::vector<int> incidence_start, incidence_spring, incidence_oriented;
 
  private:
   std::shared_ptr<const Tissue> tissue_;
