@@ -97,6 +97,32 @@ struct ReducedMatrix {
 // into the factor goes through this lock, so simulators may run on several threads (the fit's
 // workers). The factor's work is then serialised; the force loops are not.
 namespace {
+// What the implicit solves (Simulator::factor_system and ::minimize) read from the model.
+struct SolveContext {
+  SolveContext(const Model& model, bool inertia)
+      : m(model),
+        o(model.options()),
+        t(model.tissue()),
+        N(t.num_nodes()),
+        nf(static_cast<int>(model.free_nodes.size())),
+        alpha(o.mass_damping_per_s),
+        beta(inertia ? o.stiffness_damping_s : 0.0),
+        constant(inertia && o.system_matrix == SystemMatrix::Constant),
+        mass_diag(3 * nf) {
+    for (int q = 0; q < nf; ++q)
+      mass_diag.segment<3>(3 * q).setConstant(t.mass[model.free_nodes[q]]);
+  }
+  const Model& m;
+  const DynamicsOptions& o;
+  const Tissue& t;
+  int N;                      // nodes
+  int nf;                     // free nodes
+  double alpha;               // mass damping [1/s]
+  double beta;                // stiffness damping [s] (0 in the static solve)
+  bool constant;              // backward Euler with the constant system matrix
+  Eigen::VectorXd mass_diag;  // nodal masses per free dof [kg]
+};
+
 std::mutex& factor_mutex() {
   static std::mutex m;
   return m;
@@ -392,16 +418,8 @@ StepStats Simulator::solve_static(State& state, const Controls& controls) {
 // assembled and factorised; `reg` is the static solve's Levenberg-Marquardt term [1/s^2].
 void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<double>& F, double h,
                               bool inertia, double reg, std::int64_t step, double time_s) {
-  const Model& m = *model_;
-  const DynamicsOptions& o = m.options();
-  const Tissue& t = m.tissue();
-  const int N = t.num_nodes();
-  const int nf = static_cast<int>(m.free_nodes.size());
-  const double alpha = o.mass_damping_per_s;
-  const double beta = inertia ? o.stiffness_damping_s : 0.0;
-  const bool constant = inertia && o.system_matrix == SystemMatrix::Constant;
-  Eigen::VectorXd mass_diag(3 * nf);
-  for (int q = 0; q < nf; ++q) mass_diag.segment<3>(3 * q).setConstant(t.mass[m.free_nodes[q]]);
+  const SolveContext ctx(*model_, inertia);
+  const auto& [m, o, t, N, nf, alpha, beta, constant, mass_diag] = ctx;
   if (!impl_->jx) {
     impl_->jx = std::make_unique<BlockJacobian>(m);
     impl_->system = std::make_unique<ReducedMatrix>(m, *impl_->jx);
@@ -483,17 +501,10 @@ void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<dou
 // converging fast, with a backtracking line search on Phi and the skull projection.
 StepStats Simulator::minimize(const State& state, State& next, const std::vector<double>& F,
                               double h, bool inertia) {
-  const Model& m = *model_;
-  const DynamicsOptions& o = m.options();
-  const Tissue& t = m.tissue();
-  const int N = t.num_nodes();
-  const int nf = static_cast<int>(m.free_nodes.size());
-  const double alpha = o.mass_damping_per_s;
-  const double beta = inertia ? o.stiffness_damping_s : 0.0;
+  const SolveContext ctx(*model_, inertia);
+  const auto& [m, o, t, N, nf, alpha, beta, constant, mass_diag] = ctx;
   const bool exact_merit = o.volume_form == VolumeForm::Gradient && beta == 0;
   StepStats stats;
-  Eigen::VectorXd mass_diag(3 * nf);
-  for (int q = 0; q < nf; ++q) mass_diag.segment<3>(3 * q).setConstant(t.mass[m.free_nodes[q]]);
   Eigen::VectorXd f(3 * N), r(3 * N), rf(3 * nf);
   const Eigen::VectorXd y = state.x + h * state.v;  // inertial target
 
@@ -530,7 +541,6 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     phi = e;
     return res.lpNorm<Eigen::Infinity>();
   };
-  const bool constant = inertia && o.system_matrix == SystemMatrix::Constant;
   const int solve_threads = o.threads > 0 ? o.threads : omp_get_max_threads();
   // Static solve: when a Newton step makes no progress (its Hessian is modified to be definite,
   // and contact switches on and off), the matrix gets a growing multiple of the mass matrix
