@@ -37,19 +37,17 @@ struct SpringEval {
   double energy;   // [J]
 };
 
+// Both branches computed, then selected: no branch, so that the spring loop vectorises.
 inline SpringEval spring_law(const DynamicsOptions& o, const Spring& s, double l) {
   const double c = s.stiffness, l0 = s.rest_length;
   const double ext = l - l0;
-  if (o.spring_law == SpringLaw::Biphasic) {
-    const double ec = o.biphasic_strain * l0;
-    if (ext > ec) {
-      const double cf = c * o.biphasic_factor;
-      const double beyond = ext - ec;
-      return {c * ec + cf * beyond, cf,
-              0.5 * c * ec * ec + c * ec * beyond + 0.5 * cf * beyond * beyond};
-    }
-  }
-  return {c * ext, c, 0.5 * c * ext * ext};
+  const double ec = o.biphasic_strain * l0, beyond = ext - ec, cf = c * o.biphasic_factor;
+  const bool stiff = static_cast<bool>(static_cast<int>(o.spring_law == SpringLaw::Biphasic) &
+                                       static_cast<int>(ext > ec));
+  const double t_stiff = c * ec + cf * beyond, t_linear = c * ext;
+  const double e_stiff = 0.5 * c * ec * ec + c * ec * beyond + 0.5 * cf * beyond * beyond;
+  const double e_linear = 0.5 * c * ext * ext;
+  return {stiff ? t_stiff : t_linear, stiff ? cf : c, stiff ? e_stiff : e_linear};
 }
 
 }  // namespace
@@ -121,8 +119,6 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
   double* const es = es_buffer.data();
   const double* const xp = x.data();
   const Spring* const sp = springs.data();
-  const bool biphasic = o.spring_law == SpringLaw::Biphasic;
-  const double strain = o.biphasic_strain, factor = o.biphasic_factor;
   const bool energy = out.energy != nullptr;
   const int threads = m.options().threads > 0 ? m.options().threads : omp_get_max_threads();
   // Blocks of springs, each vectorised on its own: a spring takes the same path (vector lanes or
@@ -138,22 +134,12 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
       const double dy = xp[3 * s.i + 1] - xp[3 * s.j + 1];
       const double dz = xp[3 * s.i + 2] - xp[3 * s.j + 2];
       const double l = std::sqrt(dx * dx + dy * dy + dz * dz);
-      const double c = s.stiffness, ext = l - s.rest_length;
-      // spring_law's two branches, both computed and then selected (no branch: the loop
-      // vectorises)
-      const double ec = strain * s.rest_length, beyond = ext - ec, cf = c * factor;
-      const bool stiff = static_cast<bool>(static_cast<int>(biphasic) & static_cast<int>(ext > ec));
-      const double t_linear = c * ext, t_stiff = c * ec + cf * beyond;
-      const double tension = stiff ? t_stiff : t_linear;
-      const double g = -tension / (l > 0 ? l : 1.0);  // (l = 0: d = 0, no force)
+      const SpringEval e = spring_law(o, s, l);
+      const double g = -e.tension / (l > 0 ? l : 1.0);  // (l = 0: d = 0, no force)
       fx[k] = g * dx;
       fy[k] = g * dy;
       fz[k] = g * dz;
-      if constexpr (decltype(with_energy)::value) {
-        const double e_linear = 0.5 * c * ext * ext;
-        const double e_stiff = 0.5 * c * ec * ec + c * ec * beyond + 0.5 * cf * beyond * beyond;
-        es[k] = stiff ? e_stiff : e_linear;
-      }
+      if constexpr (decltype(with_energy)::value) es[k] = e.energy;
     }
   };
   const int N = m.num_nodes();
