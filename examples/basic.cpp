@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
     DynamicsOptions dynamics;
     dynamics.integrator = Integrator::BackwardEuler;
     dynamics.time_step_s = 0.01;
-    auto model = std::make_shared<const Model>(tissue, rig.loads(), dynamics);
+    auto model = rig.model(tissue, dynamics);
     Simulator sim(model);
     State state = rest_state(*model);
 

@@ -136,7 +136,7 @@ ResponseModel build_response_model(std::shared_ptr<const Tissue> tissue, const R
   DynamicsOptions opt = dynamics;
   opt.integrator = Integrator::Static;
   if (workers > 1) opt.threads = 1;  // one muscle per worker, each solve single-threaded
-  auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
+  auto model = rig.model(tissue, opt);
   const Camera cam = frontal_camera(*tissue);
   ResponseModel out;
   out.subdivision_level = tissue->face.subdivision_level;
@@ -327,7 +327,7 @@ FitResult fit_activations(std::shared_ptr<const Tissue> tissue, const Rig& rig,
   opt.integrator = Integrator::Static;
   const int cap = std::max(1, opt.newton_max_iterations);  // per load step
   opt.newton_max_iterations = std::clamp(options.solve_chunk, 1, cap);
-  auto sim_model = std::make_shared<const Model>(tissue, rig.loads(), opt);
+  auto sim_model = rig.model(tissue, opt);
   Simulator sim(sim_model);
   const State rest = rest_state(*sim_model);
   const Camera cam = frontal_camera(*tissue);

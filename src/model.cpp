@@ -44,8 +44,11 @@ void check(bool ok, const char* field, double value, const char* why) {
 }  // namespace
 
 Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscles,
-             DynamicsOptions options)
-    : tissue_(std::move(tissue)), muscles_(std::move(muscles)), options_(options) {
+             DynamicsOptions options, std::shared_ptr<const Teeth> teeth)
+    : tissue_(std::move(tissue)),
+      muscles_(std::move(muscles)),
+      options_(options),
+      teeth_(teeth && options.teeth ? std::move(teeth) : std::make_shared<const Teeth>()) {
   const DynamicsOptions& o = options_;
   check(o.time_step_s > 0 && std::isfinite(o.time_step_s), "time_step_s", o.time_step_s,
         "must be > 0");
@@ -151,6 +154,9 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
     const int bone = t.node(Surface::Bone, v);
     if (!t.fixed[i] && i != bone && t.fixed[bone]) has_skull[i] = 1;
   }
+  teeth_row = teeth_contact_rows(t, *teeth_);
+  for (int i = 0; i < N; ++i)
+    if (teeth_row[i] >= 0) has_skull[i] = 1;
   // Lip seam pairs: normal from the lower lip's side to the upper lip's side at rest.
   for (const auto& [u, l] : t.face.seam_pairs) {
     auto side_centre = [&](int v) {
@@ -504,6 +510,18 @@ Vec3 rest_anchor(const Model& m, const Eigen::VectorXd& x, int i) {
 
 void bone_plane(const Model& m, const Eigen::VectorXd& x, int i, Vec3& point, Vec3& normal) {
   const Tissue& t = m.tissue();
+  if (m.teeth_row[i] >= 0) {
+    const TeethRow& row = m.teeth().rows[m.teeth_row[i]];
+    const Vec3 p = x.segment<3>(3 * i);
+    double h;
+    if (labial_height(row, row_motion(row, x), p, h, normal)) {
+      point = p - h * normal;
+    } else {  // beyond the arch's ends: no contact
+      normal = Vec3::UnitZ();
+      point = p - Vec3(0, 0, 1);
+    }
+    return;
+  }
   const int v = i % t.n;
   const int bone = t.node(Surface::Bone, v);
   if (carried_at_rest(m, x, v)) {

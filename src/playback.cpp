@@ -78,7 +78,7 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
   if (dt == 0) {
     dt = integ == Integrator::BackwardEuler ? 1.0 / 60 : frame_dt;
     if (integ == Integrator::SymplecticEuler || integ == Integrator::RK4) {
-      const Model probe(tissue, rig.loads(), opt);
+      const Model probe(tissue, rig.loads(), opt, rig.teeth);
       dt = explicit_time_step(probe) * (integ == Integrator::RK4 ? 2.0 : 1.0);
     }
   }
@@ -86,7 +86,7 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
                                   ? 1
                                   : std::max(1, static_cast<int>(std::ceil(frame_dt / dt - 1e-9)));
   opt.time_step_s = integ == Integrator::Static ? frame_dt : frame_dt / steps_per_frame;
-  auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
+  auto model = rig.model(tissue, opt);
   Simulator sim(model);
   PlaybackResult res;
   {
@@ -163,7 +163,7 @@ Eigen::VectorXd static_pose(std::shared_ptr<const Tissue> tissue, const Rig& rig
                             const std::vector<double>& scales, DynamicsOptions dynamics,
                             double increment, StepStats* stats) {
   dynamics.integrator = Integrator::Static;
-  auto model = std::make_shared<const Model>(tissue, rig.loads(), dynamics);
+  auto model = rig.model(tissue, dynamics);
   Simulator sim(model);
   State s = rest_state(*model);
   const Controls c = make_controls(rig, activation, scales);

@@ -411,6 +411,44 @@ SceneMesh mouth_cavity(const Tissue& t, const std::vector<Vec3>& skin,
   return m;
 }
 
+// The mouth behind the teeth: a dark wall around the back of the arch, behind both rows' lingual
+// faces and as wide as the mouth, from above the upper crowns to below the lower ones. Its top
+// stays with the skull and its bottom moves with the lower row (the jaw), so that it fills any
+// opening and stays inside the head, where the skin hides it.
+SceneMesh mouth_interior(const Teeth& teeth, const Eigen::VectorXd& x) {
+  SceneMesh m;
+  m.colour = {58, 22, 24, 255};
+  m.specular = 0.0f;
+  m.wrap = 0.5f;
+  const TeethRow& up = teeth.rows.front();
+  const TeethRow& low = teeth.rows.back();
+  const RowMotion jaw = row_motion(low, x);
+  const Vec3 c = up.arch_centre();
+  const double depth = up.arch_radius_m - up.thickness_m - 3e-3, width = 30e-3;
+  const double top = up.front_m.y() + up.crown_height_m + 5e-3;
+  const double middle = 0.5 * (up.front_m.y() + low.front_m.y());
+  const double bottom = low.front_m.y() - low.crown_height_m - 8e-3;
+  constexpr int kColumns = 32;
+  for (int j = 0; j <= kColumns; ++j) {
+    const double th = std::numbers::pi * (static_cast<double>(j) / kColumns - 0.5);
+    const Vec3 n = Vec3(depth * std::sin(th), 0, width * std::cos(th)).normalized();
+    for (int r = 0; r < 3; ++r) {
+      const double y = r == 0 ? top : r == 1 ? middle : bottom;
+      const Vec3 p(c.x() + width * std::sin(th), y, c.z() + depth * std::cos(th));
+      m.positions.push_back(r == 2 ? Vec3(jaw.rotation * p + jaw.translation) : p);
+      m.normals.push_back(r == 2 ? Vec3(jaw.rotation * n) : n);
+    }
+  }
+  for (int j = 0; j < kColumns; ++j) {
+    for (int r = 0; r < 2; ++r) {
+      const int a = 3 * j + r, b = 3 * (j + 1) + r;
+      m.triangles.push_back({a, a + 1, b + 1});
+      m.triangles.push_back({a, b + 1, b});
+    }
+  }
+  return m;
+}
+
 Rgba mix(Rgba a, Rgba b, double t) {
   auto ch = [&](std::uint8_t x, std::uint8_t y) {
     return static_cast<std::uint8_t>(std::lround(x + t * (y - x)));
@@ -555,8 +593,25 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
     }
     scene.meshes.push_back(std::move(m));
   }
+  const bool teeth = o.teeth && rig && !rig->teeth->empty() && L.skin && skin_opaque_uncut;
+  if (teeth) {
+    for (const TeethRow& row : rig->teeth->rows) {
+      TeethMesh tm = row_mesh(row, row_motion(row, x));
+      SceneMesh m;
+      m.positions = std::move(tm.positions);
+      m.normals = std::move(tm.normals);
+      m.triangles = std::move(tm.triangles);
+      m.colour = o.teeth_colour;
+      m.specular = 0.35f;
+      m.shininess = 40;
+      m.wrap = 0.2f;
+      scene.meshes.insert(scene.meshes.begin(), std::move(m));
+    }
+  }
   if (o.mouth_cavity && L.skin && skin_opaque_uncut) {
-    SceneMesh cavity = mouth_cavity(t, skin_now, skin_normals);
+    // Behind the teeth when there are some (a cavity in front of them would hide them).
+    SceneMesh cavity =
+        teeth ? mouth_interior(*rig->teeth, x) : mouth_cavity(t, skin_now, skin_normals);
     if (!cavity.triangles.empty()) scene.meshes.insert(scene.meshes.begin(), std::move(cavity));
   }
   if (muscles) {

@@ -361,6 +361,37 @@ JawSpec parse_jaw(const Json& j, const std::string& source) {
   return s;
 }
 
+TeethRowSpec parse_teeth_row(const Reader& parent, const Json& j, const std::string& field,
+                             const TeethRowSpec& fallback) {
+  Reader r{parent.source, parent.context + ": " + field};
+  if (!j.is_object()) r.fail("", "expected an object, got " + json_text(j));
+  r.only(j, {"front", "arch_radius_mm", "crown_height_mm", "thickness_mm"});
+  TeethRowSpec s = fallback;
+  s.front = r.anchor(r.require(j, "front"), "front", Surface::Skin);
+  // Human dental arches: labial radii of 15-40 mm, crowns of 5-15 mm, 4-10 mm thick at the neck.
+  s.arch_radius_m =
+      ranged(r, j, "arch_radius_mm", 10, 60, false, fallback.arch_radius_m * 1e3) * 1e-3;
+  s.crown_height_m =
+      ranged(r, j, "crown_height_mm", 3, 20, false, fallback.crown_height_m * 1e3) * 1e-3;
+  s.thickness_m = ranged(r, j, "thickness_mm", 2, 15, false, fallback.thickness_m * 1e3) * 1e-3;
+  return s;
+}
+
+TeethSpec parse_teeth(const Json& j, const std::string& source) {
+  Reader r{source, "teeth"};
+  if (!j.is_object()) r.fail("", "expected an object, got " + json_text(j));
+  r.only(j, {"description", "upper", "lower"});
+  TeethSpec s;
+  if (j.contains("description")) s.description = r.string(j["description"], "description");
+  TeethRowSpec lower_default;
+  lower_default.arch_radius_m = 22e-3;
+  lower_default.crown_height_m = 9e-3;
+  lower_default.thickness_m = 6e-3;
+  s.upper = parse_teeth_row(r, r.require(j, "upper"), "upper", TeethRowSpec{});
+  s.lower = parse_teeth_row(r, r.require(j, "lower"), "lower", lower_default);
+  return s;
+}
+
 }  // namespace
 
 Side parse_side(const std::string& text) {
@@ -379,7 +410,7 @@ RigSpec parse_rig_spec(const std::string& text, const std::string& source) {
   }
   Reader r{source, ""};
   if (!j.is_object()) r.fail("", "a rig file is a JSON object with a 'muscles' list");
-  r.only(j, {"format", "version", "notes", "defaults", "muscles", "jaw"});
+  r.only(j, {"format", "version", "notes", "defaults", "muscles", "jaw", "teeth"});
   if (j.contains("format") && j["format"] != "sabiom-rig")
     r.fail("format", "expected \"sabiom-rig\", got " + json_text(j["format"]));
   RigSpec spec;
@@ -425,6 +456,7 @@ RigSpec parse_rig_spec(const std::string& text, const std::string& source) {
     if (names.count("jaw")) throw file_error(source, "muscle 'jaw': the name is the jaw channel's");
     spec.jaw = parse_jaw(j["jaw"], source);
   }
+  if (j.contains("teeth")) spec.teeth = parse_teeth(j["teeth"], source);
   return spec;
 }
 
@@ -745,6 +777,75 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
   return m;
 }
 
+// Three held bone nodes wholly on the mandible (jaw weight 1), nearest to `near` and far from
+// collinear: the frame that carries the lower teeth.
+std::array<int, 3> mandible_frame(const Tissue& t, const JawMotion& jaw, const Vec3& near,
+                                  const std::string& source) {
+  std::vector<std::pair<double, int>> cand;
+  for (int v = 0; v < t.n; ++v) {
+    const int b = t.node(Surface::Bone, v);
+    if (t.fixed[b] && jaw.weight(t.rest[b]) >= 1.0) cand.push_back({(t.rest[b] - near).norm(), b});
+  }
+  std::sort(cand.begin(), cand.end());
+  for (std::size_t p = 0; p < cand.size(); ++p) {
+    for (std::size_t q = p + 1; q < cand.size(); ++q) {
+      const Vec3 a = t.rest[cand[p].second] - t.rest[cand[0].second];
+      const Vec3 c = t.rest[cand[q].second] - t.rest[cand[0].second];
+      if (p == 0) continue;
+      if (a.norm() > 5e-3 && c.norm() > 5e-3 && a.cross(c).norm() > 0.5 * a.norm() * c.norm())
+        return {cand[0].second, cand[p].second, cand[q].second};
+    }
+  }
+  throw file_error(source, "teeth: lower: the jaw carries no three bone nodes to hold the row");
+}
+
+Teeth build_teeth(const Tissue& tissue, const Rig& rig, const RigSpec& spec) {
+  const TeethSpec& ts = *spec.teeth;
+  Teeth teeth;
+  const JawMotion* jaw = rig.jaw() >= 0 ? rig.muscles[rig.jaw()].load.jaw.get() : nullptr;
+  for (int k = 0; k < 2; ++k) {
+    const TeethRowSpec& rs = k == 0 ? ts.upper : ts.lower;
+    const std::string where = k == 0 ? "teeth: upper" : "teeth: lower";
+    TeethRow row;
+    row.upper = k == 0;
+    row.front_m = fit_anchor(tissue, rs.front, false, spec.source, where + ": front").point;
+    row.arch_radius_m = rs.arch_radius_m;
+    row.half_angle_rad = arch_length_m(row.upper) / rs.arch_radius_m;
+    row.crown_height_m = rs.crown_height_m;
+    row.thickness_m = rs.thickness_m;
+    if (!row.upper && jaw) {
+      row.frame_nodes = mandible_frame(tissue, *jaw, row.front_m, spec.source);
+      for (int q = 0; q < 3; ++q) row.frame_rest[q] = tissue.rest[row.frame_nodes[q]];
+    }
+    teeth.rows.push_back(row);
+  }
+  // The lips rest on the teeth: none of their nodes may start inside its row's labial face.
+  const std::vector<std::int8_t> rows = teeth_contact_rows(tissue, teeth);
+  int worst = -1;
+  double worst_h = 0;
+  for (int i = 0; i < tissue.num_nodes(); ++i) {
+    if (rows[i] < 0) continue;
+    double h;
+    Vec3 n;
+    if (labial_height(teeth.rows[rows[i]], RowMotion{}, tissue.rest[i], h, n) && h < worst_h) {
+      worst_h = h;
+      worst = i;
+    }
+  }
+  if (worst >= 0) {
+    std::ostringstream msg;
+    const Vec3 f = 1e3 * teeth.rows[rows[worst]].front_m;
+    msg.precision(3);
+    msg << "teeth: " << (rows[worst] == 0 ? "upper" : "lower") << ": field 'front' = [" << f.x()
+        << ", " << f.y() << ", " << f.z() << "] mm: the labial face lies " << -1e3 * worst_h << " mm inside the lip at rest ("
+        << std::array<const char*, 3>{"skin", "fascia", "bone"}[worst / tissue.n] << " vertex "
+        << worst % tissue.n << "): the teeth must lie behind the lips; move the "
+        << "row back (offset_mm) or give it a larger 'arch_radius_mm'";
+    throw file_error(spec.source, msg.str());
+  }
+  return teeth;
+}
+
 }  // namespace
 
 Rig build_rig(const Tissue& tissue, const RigSpec& spec) {
@@ -790,7 +891,13 @@ Rig build_rig(const Tissue& tissue, const RigSpec& spec) {
     m.load.jaw = std::move(motion);
     rig.muscles.push_back(std::move(m));
   }
+  if (spec.teeth) rig.teeth = std::make_shared<const Teeth>(build_teeth(tissue, rig, spec));
   return rig;
+}
+
+std::shared_ptr<const Model> Rig::model(std::shared_ptr<const Tissue> tissue,
+                                        const DynamicsOptions& options) const {
+  return std::make_shared<const Model>(std::move(tissue), loads(), options, teeth);
 }
 
 Rig default_rig(const Tissue& tissue) {

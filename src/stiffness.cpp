@@ -54,7 +54,7 @@ CornerStiffness corner_stiffness(std::shared_ptr<const Tissue> tissue, const Rig
   }
   DynamicsOptions d = o.dynamics;
   d.integrator = Integrator::Static;
-  auto model = std::make_shared<const Model>(tissue, rig.loads(), d);
+  auto model = rig.model(tissue, d);
   Simulator sim(model);
   State s = rest_state(*model);
   const Eigen::VectorXd rest = s.x;

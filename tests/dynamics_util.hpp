@@ -31,7 +31,7 @@ inline FaceRig face_rig(int level, const DynamicsOptions& options = {}) {
   FaceRig f;
   f.tissue = face_tissue(level);
   f.rig = default_rig(*f.tissue);
-  f.model = std::make_shared<Model>(f.tissue, f.rig.loads(), options);
+  f.model = std::make_shared<Model>(f.tissue, f.rig.loads(), options, f.rig.teeth);
   return f;
 }
 

@@ -1,7 +1,7 @@
 // Tests of the jaw (docs/MODEL.md section 3, the jaw): its motion, its region and carriers on the
 // default face, the rig file's jaw errors, the `open` expression's figures at level 1 (the lips
-// part, the chin goes down, no node beneath the bone, the lips close again without crossing),
-// bit-identical reruns with the jaw moving, and the jaw in `sabiom simulate`.
+// part, the chin goes down, no node beneath the bone or inside the teeth, the lips close again
+// without crossing), bit-identical reruns with the jaw moving, and the jaw in `sabiom simulate`.
 
 #include <gtest/gtest.h>
 
@@ -119,13 +119,15 @@ TEST(Jaw, DefaultRigCarriesTheChinAndLowerLipNotTheUpperFace) {
   ASSERT_EQ(placed, s.x);
   for (int i = 0; i < t.num_nodes(); ++i) {
     ASSERT_EQ(rest_anchor(m, s.x, i), t.rest[i]) << i;
+    if (m.teeth_row[i] >= 0) continue;  // the teeth's plane (teeth_test.cpp)
     Vec3 p, n;
     bone_plane(m, s.x, i, p, n);
     ASSERT_EQ(n, t.bone_normal[i % t.n]) << i;
   }
 }
 
-// Lowest height above the bone over the nodes with bone beneath, and the most crossed lip pair.
+// Lowest height above the bone over the nodes with bone beneath (for the red lip's nodes: above
+// their row of teeth), and the most crossed lip pair.
 struct Contact {
   double min_height_m = 0;
   double min_lip_gap_m = 0;
@@ -175,7 +177,7 @@ TEST(Jaw, OpenPartsTheLipsAndClosesThemAgainLevel1) {
   EXPECT_NEAR(angle_deg, 12.0, 0.1);
   EXPECT_GE(lips_mm, 12.0);
   EXPECT_LT(chin_mm.y(), -10.0);
-  EXPECT_GE(worst.min_height_m, -1e-9) << "a node beneath the bone";
+  EXPECT_GE(worst.min_height_m, -1e-9) << "a node beneath the bone or inside the teeth";
   EXPECT_GE(worst.min_lip_gap_m, -1e-9) << "lips crossed";
   // Symmetric: the mouth opens in the middle, no sideways drift of the chin.
   EXPECT_LT(std::abs(chin_mm.x()), 0.5);
@@ -213,7 +215,7 @@ TEST(Jaw, BitIdenticalWithOneAndTwoThreadsWhileTheJawMoves) {
   for (int threads : {1, 2, 1}) {
     DynamicsOptions d;
     d.threads = threads;
-    auto m = std::make_shared<Model>(o.tissue, o.rig.loads(), d);
+    auto m = std::make_shared<Model>(o.tissue, o.rig.loads(), d, o.rig.teeth);
     Simulator sim(m);
     State s = rest_state(*m);
     std::vector<double> a(o.rig.muscles.size(), 0.0);
@@ -235,7 +237,7 @@ TEST(Jaw, StaticAndExplicitIntegratorsPlaceTheJaw) {
     DynamicsOptions d;
     d.integrator = in;
     if (in == Integrator::SymplecticEuler) d.time_step_s = 1e-5;  // its stable step at level 0
-    auto m = std::make_shared<Model>(o.tissue, o.rig.loads(), d);
+    auto m = std::make_shared<Model>(o.tissue, o.rig.loads(), d, o.rig.teeth);
     Simulator sim(m);
     State s = rest_state(*m);
     const int steps = in == Integrator::Static ? 1 : 2000;

@@ -371,7 +371,7 @@ TEST(Render, JoyHeatMapIsHottestNearTheMouthCorners) {
   opt.integrator = Integrator::Static;
   opt.newton_tolerance_n = 1e-3;
   opt.newton_max_iterations = 20;
-  auto model = std::make_shared<const Model>(f.tissue, f.rig.loads(), opt);
+  auto model = f.rig.model(f.tissue, opt);
   Simulator sim(model);
   State state = rest_state(*model);
   const std::vector<double> act = timeline.at(timeline.last_key_s());

@@ -300,7 +300,7 @@ int run_demo(const DemoArgs& a) {
   stat.newton_tolerance_n = a.tolerance_n;
   stat.newton_max_iterations = a.max_iterations;
   stat.threads = a.threads;
-  const Eigen::VectorXd rest = rest_state(Model(tissue, rig.loads(), stat)).x;
+  const Eigen::VectorXd rest = rest_state(Model(tissue, rig.loads(), stat, rig.teeth)).x;
   progress.advance("tissue and rig");
 
   std::vector<ExpressionResult> results;

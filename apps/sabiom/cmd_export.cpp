@@ -180,7 +180,7 @@ int run_export(const ExportArgs& a) {
   sopt.newton_tolerance_n = a.tolerance_n;
   sopt.newton_max_iterations = a.max_iterations;
   sopt.threads = a.threads;
-  auto static_model = std::make_shared<const Model>(tissue, rig.loads(), sopt);
+  auto static_model = rig.model(tissue, sopt);
   Simulator static_sim(static_model);
   std::map<std::vector<double>, std::vector<Vec3>> apex_cache;
   SolveStats static_stats;
@@ -240,7 +240,7 @@ int run_export(const ExportArgs& a) {
   dopt.newton_tolerance_n = a.tolerance_n;
   dopt.newton_max_iterations = a.max_iterations;
   dopt.threads = a.threads;
-  auto model = std::make_shared<const Model>(tissue, rig.loads(), dopt);
+  auto model = rig.model(tissue, dopt);
   Simulator sim(model);
   sim.prepare();
   const int landmarks = tissue->face.landmark_vertices;

@@ -111,7 +111,7 @@ int run_render(const RenderArgs& a) {
   opt.newton_tolerance_n = a.tolerance_n;
   opt.newton_max_iterations = a.max_iterations;
   opt.threads = a.threads;
-  auto model = std::make_shared<const Model>(tissue, rig.loads(), opt);
+  auto model = rig.model(tissue, opt);
   State state = rest_state(*model);
   const Eigen::VectorXd rest = state.x;
   bool moved = false;

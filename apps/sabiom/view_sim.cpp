@@ -21,7 +21,7 @@ SimThread::SimThread(std::shared_ptr<const Tissue> tissue, const Rig& rig, Dynam
   follows_ramp_.assign(m, 0);
   DynamicsOptions probe_options = base_;
   probe_options.time_step_s = 1.0 / 60.0;
-  const Model probe(tissue_, rig_.loads(), probe_options);
+  const Model probe(tissue_, rig_.loads(), probe_options, rig_.teeth);
   rest_ = rest_state(probe).x;
   explicit_dt_ = explicit_time_step(probe);
   integrator_ = base_.integrator;
@@ -226,7 +226,7 @@ void SimThread::loop() {
       lock.unlock();
       std::string failure;
       try {
-        model = std::make_shared<const Model>(tissue_, rig_.loads(), o);
+        model = rig_.model(tissue_, o);
         sim = std::make_unique<Simulator>(model);
         sim->prepare();  // while "rebuilding" shows, not as a hitch in the first frame
         if (state.x.size() == 0) state = rest_state(*model);

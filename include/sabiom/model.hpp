@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <memory>
 #include <sabiom/muscle_dynamics.hpp>
+#include <sabiom/teeth.hpp>
 #include <sabiom/tissue.hpp>
 #include <string>
 #include <vector>
@@ -134,6 +135,7 @@ struct DynamicsOptions {
   double mass_damping_per_s = 30.0;  // gamma = this x mass (ArtiSynth 19-40) [1/s]
   double stiffness_damping_s = 0.0;  // optional Rayleigh stiffness damping [s]
   bool skull = true;                 // non-penetration (4)
+  bool teeth = true;                 // the lips rest on the teeth, when the model has them
   bool lip_contact = true;           // seam pairs may part but not cross
   double lip_contact_factor = 20.0;  // lip penalty / mean skin spring stiffness at the pair [-]
   // Lips pressed together do not slide over each other: each seam pair (coincident at rest) is
@@ -142,8 +144,9 @@ struct DynamicsOptions {
   double lip_tie_factor = 5.0;
   // ... and, when this is > 0, lets go of lips that part: the tie fades to zero (smoothstep) as
   // the pair's gap along its normal grows from 0 to this [m], so that an opening jaw does not
-  // drag the upper lip back with the lower one. Off (0, the tie always holds) by default: with
-  // it the constant-matrix solves of `open` failed at the thin inner mouth corners (docs/MODEL.md).
+  // drag the upper lip back and down with the lower one. Off (0: the tie always holds) by
+  // default: lips that meet again after sliding apart blow the constant-matrix solves up
+  // (docs/MODEL.md, the jaw).
   double lip_tie_release_m = 0;
   // The red lip resists bending at the scale of its mesh (beyond the paper): a quadratic energy
   // 0.5 k |L x - L x0|^2 on the umbrella Laplacian L of each red-lip vertex of the skin and the
@@ -192,13 +195,16 @@ struct DynamicsOptions {
 
 class Model {
  public:
+  // `teeth` (may be null: none) are the rig's (Rig::teeth).
   Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscles,
-        DynamicsOptions options = {});
+        DynamicsOptions options = {}, std::shared_ptr<const Teeth> teeth = nullptr);
 
   [[nodiscard]] const Tissue& tissue() const { return *tissue_; }
   [[nodiscard]] const std::vector<MuscleLoad>& muscles() const { return muscles_; }
   [[nodiscard]] const DynamicsOptions& options() const { return options_; }
   [[nodiscard]] int num_nodes() const { return tissue_->num_nodes(); }
+  // The teeth (empty when the model has none or DynamicsOptions::teeth is off).
+  [[nodiscard]] const Teeth& teeth() const { return *teeth_; }
 
   // Derived, per prism and node (read by the force terms).
   std::vector<double> k1, k2;           // per prism, volume terms (0 when off)
@@ -211,8 +217,10 @@ class Model {
   std::vector<int> free_index;      // per node: index among free nodes, or -1
   std::vector<int> free_nodes;      // free node ids
   // Skull: per node, the bone point and outward normal below it (bone vertex of the same
-  // surface vertex); has_skull false for nodes without bone beneath (lips, bone nodes).
+  // surface vertex), or for a red-lip node the labial face of its teeth row (teeth_row); false
+  // for nodes with neither beneath (bone nodes, the lips without teeth).
   std::vector<std::uint8_t> has_skull;
+  std::vector<std::int8_t> teeth_row;   // per node: Teeth::rows index its lip rests on, or -1
   std::vector<double> skull_stiffness;  // per node, penalty in the implicit solves [N/m]
   // Lip contact: seam pair nodes and the direction from lower to upper lip.
   std::vector<std::pair<int, int>> lip_pairs;
@@ -249,6 +257,7 @@ class Model {
   std::shared_ptr<const Tissue> tissue_;
   std::vector<MuscleLoad> muscles_;
   DynamicsOptions options_;
+  std::shared_ptr<const Teeth> teeth_;
 };
 
 struct State {
@@ -277,7 +286,8 @@ void place_jaw(const Model& model, double opening, Eigen::VectorXd& x);
 // A rest point moved with vertex v's carrier at x (the point itself for the skull).
 [[nodiscard]] Vec3 carried_point(const Model& model, const Eigen::VectorXd& x, int vertex,
                                  const Vec3& rest_point_m);
-// The bone point and outward unit normal beneath node i at x (the skull term (4)).
+// The bone point and outward unit normal beneath node i at x (the skull term (4)); for a node
+// of teeth_row r, the nearest point of that row's labial face (far away beyond the arch's ends).
 void bone_plane(const Model& model, const Eigen::VectorXd& x, int node, Vec3& point, Vec3& normal);
 
 // A hash of the state's bits (positions, velocities, muscle states, time): equal states give

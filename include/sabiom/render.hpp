@@ -187,14 +187,17 @@ struct RenderOptions {
   double heat_max_mm = 0;  // [mm]; <= heat_min_mm: automatic (the largest displacement, rounded
                            // up by nice_ceiling; shared by the panels of a grid)
   bool colour_bar = true;  // with the heat map: a bar with its range in mm on the right
-  // A dark mouth cavity behind the lips, seen when they part (the skin keeps the slit open).
+  // A dark mouth cavity behind the lips (behind the teeth, when the rig has them), seen when they
+  // part (the skin keeps the slit open).
   bool mouth_cavity = true;
+  bool teeth = true;  // the rig's teeth, moved with the jaw, with the skin (opaque and uncut)
   double muscle_radius_scale = 0.6;  // drawn cylinder radius / the muscle's radius [-]
   bool lighting = true;  // false: flat, unlit colours (exact heat-map colours, for measuring)
   std::string title;     // drawn at the top of the image when not empty
   Rgba background = {255, 255, 255, 255};
   Rgba skin_colour = {226, 180, 158, 255};
   Rgba lip_colour = {200, 122, 116, 255};  // the red lip (Face::lip), blended at its edge
+  Rgba teeth_colour = {238, 232, 214, 255};
 };
 
 // The per-vertex skin displacement |x - reference| in mm, n values.

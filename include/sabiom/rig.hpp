@@ -14,6 +14,7 @@
 #pragma once
 
 #include <map>
+#include <memory>
 #include <optional>
 #include <sabiom/model.hpp>
 #include <sabiom/tissue.hpp>
@@ -110,11 +111,26 @@ struct JawSpec {
   std::string description;
 };
 
+// The teeth as the rig file describes them (the "teeth" object; see TeethRow in teeth.hpp): per
+// row, where its labial face meets the incisal edge at the midline, and the arch's shape. The
+// upper row is on the skull; the lower on the mandible when the rig has a jaw.
+struct TeethRowSpec {
+  Anchor front;                   // the labial face at the incisal edge, midline (default skin)
+  double arch_radius_m = 25e-3;   // [m]
+  double crown_height_m = 10e-3;  // central incisor [m]
+  double thickness_m = 7e-3;      // at the neck [m]
+};
+struct TeethSpec {
+  TeethRowSpec upper, lower;
+  std::string description;
+};
+
 struct RigSpec {
   std::string source;  // file, for messages
   std::string notes;
   std::vector<MuscleSpec> muscles;
-  std::optional<JawSpec> jaw;  // no jaw: the mandible is part of the fixed skull
+  std::optional<JawSpec> jaw;      // no jaw: the mandible is part of the fixed skull
+  std::optional<TeethSpec> teeth;  // no teeth: nothing behind the lips
 };
 
 // Parses a rig file (JSON). Throws sabiom::Error naming the file, the muscle and the field when
@@ -152,6 +168,7 @@ struct Rig {
   std::string source;
   std::string notes;
   std::vector<Muscle> muscles;
+  std::shared_ptr<const Teeth> teeth = std::make_shared<const Teeth>();  // empty: none
 
   // Index of the muscle named `name`, or -1.
   [[nodiscard]] int find(const std::string& name) const;
@@ -161,6 +178,9 @@ struct Rig {
   [[nodiscard]] std::vector<int> resolve(const std::string& name,
                                          const std::string& context = "") const;
   [[nodiscard]] std::vector<MuscleLoad> loads() const;
+  // The model of this rig on `tissue` (the tissue it was built on): its loads and teeth.
+  [[nodiscard]] std::shared_ptr<const Model> model(std::shared_ptr<const Tissue> tissue,
+                                                   const DynamicsOptions& options) const;
   [[nodiscard]] std::vector<std::string> names() const;
   // Index of the jaw channel, or -1 when the rig has no jaw.
   [[nodiscard]] int jaw() const;
@@ -171,7 +191,8 @@ struct Rig {
 [[nodiscard]] int mirror_vertex(const Face& face, int vertex);
 
 // Fits the rig to the tissue. Throws sabiom::Error naming the rig file and the muscle when a
-// landmark is unknown for this face or a muscle selects no nodes.
+// landmark is unknown for this face or a muscle selects no nodes, and naming the teeth row, the
+// lip node and the depth when the teeth reach into the lips at rest.
 [[nodiscard]] Rig build_rig(const Tissue& tissue, const RigSpec& spec);
 // build_rig(tissue, load_rig_spec(default_rig_path())).
 [[nodiscard]] Rig default_rig(const Tissue& tissue);
