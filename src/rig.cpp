@@ -837,7 +837,8 @@ Teeth build_teeth(const Tissue& tissue, const Rig& rig, const RigSpec& spec) {
     const Vec3 f = 1e3 * teeth.rows[rows[worst]].front_m;
     msg.precision(3);
     msg << "teeth: " << (rows[worst] == 0 ? "upper" : "lower") << ": field 'front' = [" << f.x()
-        << ", " << f.y() << ", " << f.z() << "] mm: the labial face lies " << -1e3 * worst_h << " mm inside the lip at rest ("
+        << ", " << f.y() << ", " << f.z() << "] mm: the labial face lies " << -1e3 * worst_h
+        << " mm inside the lip at rest ("
         << std::array<const char*, 3>{"skin", "fascia", "bone"}[worst / tissue.n] << " vertex "
         << worst % tissue.n << "): the teeth must lie behind the lips; move the "
         << "row back (offset_mm) or give it a larger 'arch_radius_mm'";
