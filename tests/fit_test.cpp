@@ -8,11 +8,11 @@
 // (ed, the distance between the eye centres: the usual normalisation of landmark error);
 // "1% noise" is sigma = 0.01 ed (0.64 mm on the default face).
 //
-// Without noise every activation is recovered within 0.1 (the acceptance). With 1% noise it is
-// not within 0.2, and no fit to these points can do it: the fit explains the noisy points better
-// than the true activations do (checked below), so its errors come from the points, not the
-// optimiser; they are what the fit's standard errors say (also checked). docs/PHOTOS.md has the
-// figures and the Cramer-Rao bounds.
+// Without noise every activation is recovered within 0.1 (the acceptance). With 1% noise the
+// acceptance's 0.2 is printed, not checked: the fit explains the noisy points better than the
+// true activations do (checked below), so its errors come from the points, not the optimiser;
+// they are what the fit's standard errors say (also checked), and those exceed 0.07 (a third of
+// 0.2) for most muscles. docs/PHOTOS.md has the figures and the Cramer-Rao bounds.
 
 #include <gtest/gtest.h>
 
@@ -131,10 +131,13 @@ void round_trip(const std::string& name) {
             << name << " seed " << c.seed << " " << L.rig.muscles[k].name;
       }
     }
+    // The acceptance (within 0.1 without noise, 0.2 with 1%) is printed for every case; with noise
+    // the check is the statistical one above, since the standard errors say it cannot hold.
     std::printf(
-        "    %s, noise %.4f ed (seed %u): worst error %.3f (response model alone %.3f), rms %.4f "
-        "ed (true activations %.4f), %d + %d full solves, %s;%s\n",
-        name.c_str(), c.noise, c.seed, worst, worst_model, r.rms, truth_rms, r.solves,
+        "    %s, noise %.4f ed (seed %u): worst error %.3f (response model alone %.3f; within "
+        "%.1f: %s), rms %.4f ed (true activations %.4f), %d + %d full solves, %s;%s\n",
+        name.c_str(), c.noise, c.seed, worst, worst_model, c.noise > 0 ? 0.2 : 0.1,
+        worst <= (c.noise > 0 ? 0.2 : 0.1) ? "yes" : "no", r.rms, truth_rms, r.solves,
         r.jacobian_solves, r.stop.c_str(), line.c_str());
     EXPECT_GT(r.solves, 0);
     if (c.noise == 0) {
