@@ -186,15 +186,21 @@ TEST(TeethFile, TeethInsideTheLipsAtRestIsAnError) {
   std::printf("    %s\n", err.c_str());
 }
 
+// Static apex solves as the acceptance figures are made (docs/MODEL.md section 5).
+DynamicsOptions apex_options() {
+  DynamicsOptions d;
+  d.integrator = Integrator::Static;
+  d.newton_tolerance_n = 1e-4;
+  d.newton_max_iterations = 60;
+  return d;
+}
+
 // The lips pulled back (the full smile) and pushed forward (the kiss) stay outside the teeth.
 TEST(Teeth, NoLipNodeSinksIntoTheTeethLevel1) {
   if (test::sanitizer_build())
     GTEST_SKIP() << "level 1 static solves are slow under the sanitizers";
   const test::FaceRig f = test::face_rig(1);
-  DynamicsOptions d;
-  d.integrator = Integrator::Static;
-  d.newton_tolerance_n = 1e-4;
-  d.newton_max_iterations = 60;
+  const DynamicsOptions d = apex_options();
   struct Case {
     const char* what;
     std::vector<std::pair<std::string, double>> act;
@@ -222,19 +228,24 @@ TEST(Teeth, NoLipNodeSinksIntoTheTeethLevel1) {
 }
 
 // Pixels of the teeth's colour (light, unsaturated: not skin, lip, cavity or shadow) within the
-// box of the parted inner lips.
-int teeth_pixels(const Image& img, const Camera& cam, const Eigen::VectorXd& x) {
+// box of the parted inner lips (13 to 14, 78 to 308), and the box's area [px].
+struct TeethPixels {
+  int count = 0;
+  double box = 0;
+};
+TeethPixels teeth_pixels(const Image& img, const Camera& cam, const Eigen::VectorXd& x) {
   auto at = [&](int v) { return cam.project(x.segment<3>(3 * v), img.width(), img.height()); };
   const Vec3 top = at(13), bottom = at(14), left = at(78), right = at(308);
-  int count = 0;
+  TeethPixels t;
+  t.box = (bottom.y() - top.y()) * (right.x() - left.x());
   for (int y = static_cast<int>(top.y()); y <= static_cast<int>(bottom.y()); ++y)
     for (int px = static_cast<int>(left.x()); px <= static_cast<int>(right.x()); ++px) {
       if (!img.contains(px, y)) continue;
       const Rgba p = img.at(px, y);
       if (p.r > 150 && p.g > 140 && p.r - p.b < 45 && !(p.r == 255 && p.g == 255 && p.b == 255))
-        ++count;
+        ++t.count;
     }
-  return count;
+  return t;
 }
 
 // The acceptance: the mouth view of `open` shows teeth between the parted lips; without them
@@ -245,11 +256,8 @@ TEST(RenderTeeth, OpenMouthShowsTheTeeth) {
   const test::FaceRig f = test::face_rig(1);
   const Expression e = load_expression(find_expression("open"));
   const Timeline tl(f.rig, e);
-  DynamicsOptions d;
-  d.integrator = Integrator::Static;
-  d.newton_tolerance_n = 1e-4;
-  d.newton_max_iterations = 60;
-  const Eigen::VectorXd x = static_pose(f.tissue, f.rig, tl.at(tl.last_key_s()), {}, d);
+  const Eigen::VectorXd x =
+      static_pose(f.tissue, f.rig, tl.at(tl.last_key_s()), {}, apex_options());
   RenderOptions o;
   o.view = View::Mouth;
   o.width = o.height = 320;
@@ -257,20 +265,15 @@ TEST(RenderTeeth, OpenMouthShowsTheTeeth) {
   const Image with = render_view(*f.tissue, x, nullptr, &f.rig, nullptr, o);
   o.teeth = false;
   const Image without = render_view(*f.tissue, x, nullptr, &f.rig, nullptr, o);
-  const Vec3 top = cam.project(x.segment<3>(3 * 13), o.width, o.height);
-  const Vec3 bottom = cam.project(x.segment<3>(3 * 14), o.width, o.height);
-  const Vec3 left = cam.project(x.segment<3>(3 * 78), o.width, o.height);
-  const Vec3 right = cam.project(x.segment<3>(3 * 308), o.width, o.height);
-  const double box = (bottom.y() - top.y()) * (right.x() - left.x());
-  const int n_with = teeth_pixels(with, cam, x);
-  const int n_without = teeth_pixels(without, cam, x);
+  const TeethPixels with_teeth = teeth_pixels(with, cam, x);
+  const TeethPixels without_teeth = teeth_pixels(without, cam, x);
   std::printf(
-      "    open, mouth view %dx%d: teeth pixels %d with teeth, %d without, of %.0f in the box "
-      "of the parted lips\n",
-      o.width, o.height, n_with, n_without, box);
-  EXPECT_GT(box, 100) << "the lips part";
-  EXPECT_GT(n_with, 0.03 * box);
-  EXPECT_LT(n_without, 0.002 * box);
+      "    open, mouth view %dx%d: teeth pixels %d with teeth, %d without, of %.0f in the box of "
+      "the parted lips\n",
+      o.width, o.height, with_teeth.count, without_teeth.count, with_teeth.box);
+  EXPECT_GT(with_teeth.box, 100) << "the lips part";
+  EXPECT_GT(with_teeth.count, 0.03 * with_teeth.box);
+  EXPECT_LT(without_teeth.count, 0.002 * with_teeth.box);
 }
 
 }  // namespace
