@@ -105,6 +105,9 @@ target_link_libraries(sabiom_cli PRIVATE sabiom nlohmann_json::nlohmann_json CLI
 pkg_check_modules(VIEWER REQUIRED IMPORTED_TARGET glfw3 imgui)
 target_link_libraries(sabiom_cli PRIVATE PkgConfig::VIEWER ${EPOXY_LIBRARY} ${CMAKE_DL_LIBS})
 target_include_directories(sabiom_cli PRIVATE ${EPOXY_INCLUDE_DIR})
+# One translation unit: every command includes CLI11 2.1, whose header defines its validators as
+# objects with dynamic initialisers, compiled again in each file that includes it.
+set_target_properties(sabiom_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
 
 install(TARGETS sabiom EXPORT sabiomTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

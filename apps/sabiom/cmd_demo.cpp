@@ -54,10 +54,10 @@ struct DemoArgs {
   bool quiet = false;
 };
 
-// Progress: a bar redrawn in place on a terminal, plain lines otherwise.
-class Progress {
+// DemoProgress: a bar redrawn in place on a terminal, plain lines otherwise.
+class DemoProgress {
  public:
-  Progress(int total, bool quiet) : total_(total), quiet_(quiet), tty_(isatty(2) != 0) {}
+  DemoProgress(int total, bool quiet) : total_(total), quiet_(quiet), tty_(isatty(2) != 0) {}
   void advance(const std::string& what) {
     ++done_;
     if (quiet_) return;
@@ -124,7 +124,7 @@ struct ExpressionResult {
   double simulate_s = 0;
 };
 
-Json measures_json(const ApexMeasures& a) {
+Json demo_measures_json(const ApexMeasures& a) {
   auto corner = [](const LandmarkMotion& c) {
     return Json{{"landmark", c.landmark},
                 {"d_mm", {c.d_mm.x(), c.d_mm.y(), c.d_mm.z()}},
@@ -290,7 +290,7 @@ int run_demo(const DemoArgs& a) {
   fs::create_directories(out, ec);
   if (ec) throw file_error(a.out, "cannot create output folder: " + ec.message());
 
-  Progress progress(static_cast<int>(exprs.size()) * 4 + 4, a.quiet);
+  DemoProgress progress(static_cast<int>(exprs.size()) * 4 + 4, a.quiet);
   progress.note("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
   auto tissue = std::make_shared<const Tissue>(a.face.build());
   const Rig rig = default_rig(*tissue);
@@ -386,7 +386,7 @@ int run_demo(const DemoArgs& a) {
     }
     progress.advance(e.name + ": movie");
     summary_expressions[e.name] = {{"source", e.source},
-                                   {"measures", measures_json(r.m)},
+                                   {"measures", demo_measures_json(r.m)},
                                    {"apex_solve",
                                     {{"iterations", r.stats.iterations},
                                      {"residual_n", r.stats.residual_n},

@@ -45,13 +45,13 @@ struct ExportArgs {
   std::string out;
 };
 
-// Progress: one rewritten line on a terminal, plain lines otherwise.
-class Progress {
+// ExportProgress: one rewritten line on a terminal, plain lines otherwise.
+class ExportProgress {
  public:
-  explicit Progress(bool quiet) : quiet_(quiet), tty_(isatty(fileno(stderr)) != 0) {}
-  Progress(const Progress&) = delete;
-  Progress& operator=(const Progress&) = delete;
-  ~Progress() { end(); }
+  explicit ExportProgress(bool quiet) : quiet_(quiet), tty_(isatty(fileno(stderr)) != 0) {}
+  ExportProgress(const ExportProgress&) = delete;
+  ExportProgress& operator=(const ExportProgress&) = delete;
+  ~ExportProgress() { end(); }
   void line(const std::string& s) {
     if (quiet_) return;
     end();
@@ -106,7 +106,7 @@ struct TargetSpec {
 
 int run_export(const ExportArgs& a) {
   const auto t_start = Clock::now();
-  Progress progress(a.quiet);
+  ExportProgress progress(a.quiet);
   if (a.weights != "fit" && a.weights != "activation")
     throw Error("--weights '" + a.weights + "': choose fit or activation");
   if (!(a.fps > 0) || !std::isfinite(a.fps)) throw Error("--fps must be > 0");

@@ -46,7 +46,6 @@ namespace sabiom::cli {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
 struct ViewArgs {
   FaceArgs face;

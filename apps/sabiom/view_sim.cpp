@@ -10,7 +10,6 @@ namespace sabiom::cli {
 
 namespace {
 using Clock = std::chrono::steady_clock;
-double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 }  // namespace
 
 SimThread::SimThread(std::shared_ptr<const Tissue> tissue, const Rig& rig, DynamicsOptions base)

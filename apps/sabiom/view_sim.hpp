@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <memory>
@@ -19,6 +20,11 @@
 #include <vector>
 
 namespace sabiom::cli {
+
+// A steady-clock duration in seconds.
+inline double seconds(std::chrono::steady_clock::duration d) {
+  return std::chrono::duration<double>(d).count();
+}
 
 struct SimSnapshot {
   std::uint64_t version = 0;  // increases with every published snapshot
