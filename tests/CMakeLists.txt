@@ -8,8 +8,17 @@ target_compile_definitions(sabiom_tests PRIVATE
   SABIOM_CLI="$<TARGET_FILE:sabiom_cli>"
   SABIOM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   SABIOM_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
-add_dependencies(sabiom_tests sabiom_cli)
+# The tests run the command line: linking them waits for it, compiling them does not
+# (add_dependencies would hold every test object back until the CLI is linked).
+set_property(TARGET sabiom_tests APPEND PROPERTY LINK_DEPENDS $<TARGET_FILE:sabiom_cli>)
+# The headers every test file parses (GoogleTest, Eigen, JSON, the model), parsed once.
+target_precompile_headers(sabiom_tests PRIVATE
+  <gtest/gtest.h> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Sparse>
+  <sabiom/simulator.hpp> <sabiom/rig.hpp> <sabiom/tissue.hpp> <sabiom/face.hpp>
+  <algorithm> <cmath> <filesystem> <map> <memory> <string> <vector>)
 gtest_discover_tests(sabiom_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+# Costs, processor counts and labels of the discovered tests (read by ctest after discovery).
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_SOURCE_DIR}/test_properties.cmake)
 # Internal headers of src/ (supernodal_solve.hpp) and CHOLMOD, for the tests of src/ internals.
 target_include_directories(sabiom_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${CHOLMOD_INCLUDE_DIR})
 target_link_libraries(sabiom_tests PRIVATE sabiom_cholmod)
