@@ -147,6 +147,9 @@ double distance_mm(const Eigen::VectorXd& x, int a, int b) {
 }
 
 TEST(Jaw, OpenPartsTheLipsAndClosesThemAgainLevel1) {
+  // Its figures are level 1's; under the sanitizers the level-0 tests below and JawCli step the
+  // same code (the jaw's placement, skull and lip contact, the `open` timeline).
+  if (test::sanitizer_build()) GTEST_SKIP() << "level 1 only; level 0 covers the code";
   const Open& o = open_model(1);
   const Model& m = *o.model;
   const Expression e = load_expression(find_expression("open"));
