@@ -42,7 +42,7 @@ set(_sabiom_costs
   "SimulateCli.Errors" 2 8
   "PhotoCommands.UserErrorsNameTheFileOrOption" 2 5
   "Jaw.StaticAndExplicitIntegratorsPlaceTheJaw" 2 15
-  "Jaw.OpenPartsTheLipsAndClosesThemAgainLevel1" 2 27
+  "Jaw.OpenPartsTheLipsAndClosesThemAgainLevel1" 2 0
   "FitResponseModel.TwoWorkersGiveTheSameModelAsOne" 2 7
   "FaceSkull.ImplicitSolversConvergeWithTheTissueOnTheBone" 2 18
   "FaceDeterminism.BackwardEulerIsBitIdenticalAcrossRunsAndThreadCounts" 2 7
