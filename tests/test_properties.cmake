@@ -14,6 +14,7 @@ set(_sabiom_costs
   "Demo.MainJobWritesEverythingAndItsPageLoadsInChromium" 19 58
   "FitRoundTrip.Joy" 16 27
   "Expressions.AgreeWithScannedFacesFromIctFaceKit" 16 0
+  "Teeth.NoLipNodeSinksIntoTheTeethLevel1" 14 0
   "FitCommand.AstronautSmiles" 11 18
   "Expressions.FullSmileMovesTheCornersAsFarAsARealSmile" 10 6
   "Rig/MuscleAlone.MovesItsInsertionTheAnatomicalWay/orbicularis_oris_upper_R" 7 4
@@ -26,6 +27,7 @@ set(_sabiom_costs
   "Rig/MuscleAlone.MovesItsInsertionTheAnatomicalWay/orbicularis_oris_lower_R" 6 2
   "Rig/MuscleAlone.MovesItsInsertionTheAnatomicalWay/mentalis_R" 6 3
   "CompareCommand.WithoutNeutralSaysWhatItCannotMeasure" 6 10
+  "RenderTeeth.OpenMouthShowsTheTeeth" 6 0
   "Rig/MuscleAlone.MovesItsInsertionTheAnatomicalWay/zygomaticus_major_L" 5 2
   "Rig/MuscleAlone.MovesItsInsertionTheAnatomicalWay/levator_labii_superioris_alaeque_nasi_R" 5 4
   "FaceSkull.NoNodeEntersTheBoneUnderAStrongPressInAnyIntegrator" 5 24
