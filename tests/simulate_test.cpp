@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <sabiom/expression.hpp>
+#include <sabiom/forces.hpp>
 #include <sabiom/measures.hpp>
 #include <sabiom/mesh_io.hpp>
 #include <sabiom/mouth_shape.hpp>
@@ -106,6 +107,29 @@ Vec3 mean_motion_mm(const Apex& a, const std::vector<int>& vertices) {
   Vec3 d = Vec3::Zero();
   for (int v : vertices) d += (a.x.segment<3>(3 * v) - a.rest.segment<3>(3 * v)) * 1e3;
   return d / static_cast<double>(vertices.size());
+}
+
+// The lowest height of the red lip's nodes above their teeth at the apex [m], and how many rest
+// on them (within 10 um).
+std::pair<double, int> above_teeth(int level, const Apex& a) {
+  const Model& m = *fitted(level).model;
+  double lowest = 1;
+  int resting = 0;
+  for (int i = 0; i < m.num_nodes(); ++i) {
+    if (m.teeth_row[i] < 0) continue;
+    const double h = height_above_bone(m, a.x, i);
+    lowest = std::min(lowest, h);
+    if (h < 1e-5) ++resting;
+  }
+  return {lowest, resting};
+}
+
+// The lips pulled back (the full smile) or pushed forward (the kiss) stay outside the teeth.
+void expect_outside_the_teeth(const char* what, int level, const Apex& a) {
+  const auto [lowest, resting] = above_teeth(level, a);
+  std::printf("    %s: lowest height above the teeth %.3g mm, %d lip nodes resting on them\n", what,
+              lowest * 1e3, resting);
+  EXPECT_GE(lowest, -1e-9) << what << ": a lip node inside the teeth";
 }
 
 void print(const char* what, const ApexMeasures& m) {
@@ -369,6 +393,7 @@ TEST(Expressions, KissProtrudedClosedAndSmooth) {
   const Apex& a = expression_apex(L, "kiss");
   const Tissue& t = *fitted(L).tissue;
   print("kiss", a.m);
+  expect_outside_the_teeth("kiss", L, a);
   EXPECT_LE(a.m.width_change_pct, L == 1 ? -15.0 : -5.0) << "mouth width shrinks";
   if (L == 1) {
     EXPECT_GE(a.m.width_change_pct, -30.0) << "but not beyond a pucker's";
@@ -408,6 +433,7 @@ TEST(Expressions, FullSmileMovesTheCornersAsFarAsARealSmile) {
   const int L = expression_level();
   const Apex& a = full_smile_apex(L);
   print("full smile", a.m);
+  expect_outside_the_teeth("full smile", L, a);
   if (L == 0) {  // sanitizer build: directions only
     EXPECT_GT(a.m.corner_left.d_mm.y(), 2.0);
     EXPECT_GT(a.m.width_change_pct, 5.0);

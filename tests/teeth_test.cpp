@@ -1,7 +1,7 @@
 // Tests of the teeth (docs/MODEL.md section 3, the teeth): the labial face's geometry and its
 // rigid motion, the default rig's rows on the default face (the lips rest on them), the rig
-// file's teeth errors (a row reaching into the lips at rest), the lips kept outside the teeth in
-// a smile and a pucker, and teeth in the picture of an open mouth.
+// file's teeth errors (a row reaching into the lips at rest), and teeth in the picture of an open
+// mouth.
 
 #include <gtest/gtest.h>
 
@@ -195,37 +195,8 @@ DynamicsOptions apex_options() {
   return d;
 }
 
-// The lips pulled back (the full smile) and pushed forward (the kiss) stay outside the teeth.
-TEST(Teeth, NoLipNodeSinksIntoTheTeethLevel1) {
-  if (test::sanitizer_build())
-    GTEST_SKIP() << "level 1 static solves are slow under the sanitizers";
-  const test::FaceRig f = test::face_rig(1);
-  const DynamicsOptions d = apex_options();
-  struct Case {
-    const char* what;
-    std::vector<std::pair<std::string, double>> act;
-  };
-  for (const Case& c :
-       {Case{"full smile",
-             {{"zygomaticus_major", 1.0}, {"levator_anguli_oris", 1.0}, {"risorius", 1.0}}},
-        Case{"kiss", {{"orbicularis_oris", 0.45}, {"mentalis", 0.2}}}}) {
-    std::vector<double> a(f.rig.muscles.size(), 0.0);
-    for (const auto& [name, v] : c.act)
-      for (int k : f.rig.resolve(name)) a[k] = v;
-    const Eigen::VectorXd x = static_pose(f.tissue, f.rig, a, {}, d);
-    double lowest = 1;
-    int on_teeth = 0;
-    for (int i = 0; i < f.model->num_nodes(); ++i) {
-      if (f.model->teeth_row[i] < 0) continue;
-      const double h = height_above_bone(*f.model, x, i);
-      lowest = std::min(lowest, h);
-      if (h < 1e-5) ++on_teeth;
-    }
-    std::printf("    %s: lowest height above the teeth %.3g mm, %d nodes resting on them\n", c.what,
-                lowest * 1e3, on_teeth);
-    EXPECT_GE(lowest, -1e-9) << c.what;
-  }
-}
+// (The lips pulled back in the full smile and pushed forward in the kiss stay outside the teeth:
+// tests/simulate_test.cpp, on the apexes it solves anyway.)
 
 // Pixels of the teeth's colour (light, unsaturated: not skin, lip, cavity or shadow) within the
 // box of the parted inner lips (13 to 14, 78 to 308), and the box's area [px].

@@ -14,7 +14,6 @@ set(_sabiom_costs
   "Demo.MainJobWritesEverythingAndItsPageLoadsInChromium" 19 58
   "FitRoundTrip.Joy" 16 27
   "Expressions.AgreeWithScannedFacesFromIctFaceKit" 16 0
-  "Teeth.NoLipNodeSinksIntoTheTeethLevel1" 14 0
   "FitCommand.AstronautSmiles" 11 18
   "Expressions.FullSmileMovesTheCornersAsFarAsARealSmile" 10 6
   "Rig/MuscleAlone.MovesItsInsertionTheAnatomicalWay/orbicularis_oris_upper_R" 7 4
