@@ -787,11 +787,10 @@ std::array<int, 3> mandible_frame(const Tissue& t, const JawMotion& jaw, const V
     if (t.fixed[b] && jaw.weight(t.rest[b]) >= 1.0) cand.push_back({(t.rest[b] - near).norm(), b});
   }
   std::sort(cand.begin(), cand.end());
-  for (std::size_t p = 0; p < cand.size(); ++p) {
+  for (std::size_t p = 1; p < cand.size(); ++p) {
     for (std::size_t q = p + 1; q < cand.size(); ++q) {
       const Vec3 a = t.rest[cand[p].second] - t.rest[cand[0].second];
       const Vec3 c = t.rest[cand[q].second] - t.rest[cand[0].second];
-      if (p == 0) continue;
       if (a.norm() > 5e-3 && c.norm() > 5e-3 && a.cross(c).norm() > 0.5 * a.norm() * c.norm())
         return {cand[0].second, cand[p].second, cand[q].second};
     }
