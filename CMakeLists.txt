@@ -28,6 +28,15 @@ endif()
 option(SABIOM_PYTHON "Build the Python module (pybind11)" ${_sabiom_python_default})
 # A build folder of libFuzzer targets (fuzz/, clang only) instead of the library and its programs.
 option(SABIOM_FUZZ "Build only the fuzz targets of the readers (clang, libFuzzer)" OFF)
+# In a clang build under the sanitizers, the fuzz targets come with the library: its readers
+# compiled with libFuzzer's coverage, so that the tests and the fuzzers share one build.
+if(SABIOM_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  set(_sabiom_fuzz_targets_default ON)
+else()
+  set(_sabiom_fuzz_targets_default OFF)
+endif()
+option(SABIOM_FUZZ_TARGETS "Build the readers' fuzz targets with the library (clang, sanitizers)"
+       ${_sabiom_fuzz_targets_default})
 # -march=native: the vector units of the CPU that builds it (AVX2 and FMA instead of x86-64's
 # SSE2; AVX-512 stays off: GCC 12 reports maybe-uninitialized false positives in Eigen's AVX-512
 # reductions, and 512-bit vectors gain nothing; docs/BENCHMARKS.md). Turn it off for binaries that
@@ -162,4 +171,18 @@ endif()
 
 if(SABIOM_BUILD_BENCH AND NOT SABIOM_SANITIZE)
   add_subdirectory(bench)
+endif()
+
+if(SABIOM_FUZZ_TARGETS)
+  if(NOT SABIOM_SANITIZE OR NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SABIOM_FUZZ_TARGETS needs clang and SABIOM_SANITIZE=ON")
+  endif()
+  # Coverage for libFuzzer in the readers alone: the physics the tests run stays uninstrumented.
+  set(_sabiom_readers error mesh mesh_io face mediapipe protobuf image export_pc2 rig teeth
+      expression view_script photo)
+  list(TRANSFORM _sabiom_readers PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/src/)
+  list(TRANSFORM _sabiom_readers APPEND .cpp)
+  set_source_files_properties(${_sabiom_readers} TARGET_DIRECTORY sabiom PROPERTIES
+    COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+  add_subdirectory(fuzz)
 endif()

@@ -4,7 +4,8 @@
 # SECONDS (default 60), two at a time. SECONDS 0: each target runs its corpus once and stops.
 #   scripts/fuzz.sh [SECONDS] [TARGET...]      targets: obj ply gltf landmarks rig expression
 #                                              view_script protobuf pc2 png photo (default: all)
-# Environment: SABIOM_FUZZ_BUILD (build folder, default build-fuzz), SABIOM_FUZZ_JOBS (targets at
+# Environment: SABIOM_FUZZ_BUILD (build folder, default build-fuzz: a fuzz-only folder, or a clang
+# sanitizer build of the project, whose fuzz targets are used), SABIOM_FUZZ_JOBS (targets at
 # a time, default 2), SABIOM_FUZZ_RSS_MB (memory limit per input, default 2048).
 # Kept between runs: the corpora in BUILD/corpus/TARGET. What the fuzzers find (crashes, leaks,
 # timeouts, inputs over the memory limit) goes to BUILD/findings/TARGET/, and the script exits 1.
@@ -33,10 +34,16 @@ for t in "${TARGETS[@]}"; do
 done
 [[ "$SECONDS_PER_TARGET" =~ ^[0-9]+$ ]] || { echo "fuzz.sh: SECONDS '$SECONDS_PER_TARGET' is not a whole number" >&2; exit 2; }
 
-# Line tables only: file:line in the reports at a third of the compile time of full debug info.
-cmake -S "$ROOT" -B "$BUILD" -G Ninja -DSABIOM_FUZZ=ON -DCMAKE_CXX_COMPILER="$CLANG" \
-  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" >/dev/null
-cmake --build "$BUILD" -j "$JOBS"
+if grep -qs '^SABIOM_FUZZ_TARGETS:BOOL=ON' "$BUILD/CMakeCache.txt"; then
+  # A clang sanitizer build of the whole project: its own fuzz targets.
+  log "building the fuzz targets of $BUILD"
+  cmake --build "$BUILD" -j "$JOBS" --target sabiom_fuzz_all
+else
+  # Line tables only: file:line in the reports at a third of the compile time of full debug info.
+  cmake -S "$ROOT" -B "$BUILD" -G Ninja -DSABIOM_FUZZ=ON -DCMAKE_CXX_COMPILER="$CLANG" \
+    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" >/dev/null
+  cmake --build "$BUILD" -j "$JOBS"
+fi
 
 # Seeds: the default face's files as the project writes them, the data folder, the committed
 # hand-written seeds of fuzz/seeds, and the canonical face's protobuf out of the npm package.

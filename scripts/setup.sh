@@ -41,7 +41,7 @@ PACKAGES=(build-essential cmake ninja-build pkg-config git ca-certificates
   chromium fonts-dejavu-core blender
   pybind11-dev python3-pybind11 python3-dev python3-pytest python3-numpy python3-matplotlib
   libglfw3-dev libimgui-dev libgl1 libglx-mesa0 xvfb xauth
-  clang-14 libclang-rt-14-dev libomp-14-dev)
+  clang-14 libclang-rt-14-dev libomp-14-dev ccache)
 
 install_packages() {
   local missing=()
@@ -107,7 +107,12 @@ install_three() {
 build() {
   local dir="$1"
   shift
-  cmake -S "$ROOT" -B "$dir" -G Ninja "$@" >/dev/null
+  # ccache (when installed): a rebuild, or another clone on the same machine (paths taken
+  # relative to the clone), compiles nothing it has compiled before.
+  local launcher=()
+  command -v ccache >/dev/null 2>&1 && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  export CCACHE_BASEDIR="$ROOT"
+  cmake -S "$ROOT" -B "$dir" -G Ninja "${launcher[@]}" "$@" >/dev/null
   cmake --build "$dir" -j "$JOBS"
 }
 
@@ -134,15 +139,17 @@ case "$MODE" in
     build "$BUILD" -DCMAKE_BUILD_TYPE=Release
     log "tests (Release)"
     (cd "$BUILD" && ctest --output-on-failure -j "$JOBS")
-    log "tests under AddressSanitizer + UndefinedBehaviorSanitizer"
-    # Line tables only (-g1): file:line in the sanitizers' reports, 30 % less compile time.
-    build "$BUILD-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSABIOM_SANITIZE=ON -DSABIOM_BUILD_BENCH=OFF \
-      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG"
+    log "tests under AddressSanitizer + UndefinedBehaviorSanitizer (clang)"
+    # clang: it compiles the sanitizers' checks in a third of GCC's time, and its libFuzzer (in
+    # libclang-rt-14-dev) builds the readers' fuzz targets in the same folder. Line tables only:
+    # file:line in the reports at a fraction of full debug information's compile time.
+    build "$BUILD-asan" -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+      -DSABIOM_SANITIZE=ON -DSABIOM_BUILD_BENCH=OFF \
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -gline-tables-only -DNDEBUG"
     (cd "$BUILD-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
       SABIOM_SANITIZER_BUILD=1 ctest --output-on-failure -j "$JOBS")
-    # clang 14's libFuzzer (in libclang-rt-14-dev) builds only the readers (scripts/fuzz.sh).
     log "fuzz targets (clang, ASan + UBSan): ${SABIOM_FUZZ_SECONDS:-20} s each"
-    SABIOM_FUZZ_BUILD="$BUILD-fuzz" SABIOM_FUZZ_JOBS="$JOBS" \
+    SABIOM_FUZZ_BUILD="$BUILD-asan" SABIOM_FUZZ_JOBS="$JOBS" \
       bash "$ROOT/scripts/fuzz.sh" "${SABIOM_FUZZ_SECONDS:-20}"
     log "clang-format check"
     (cd "$ROOT" && git ls-files '*.cpp' '*.hpp' | xargs clang-format --dry-run -Werror)

@@ -130,6 +130,26 @@ std::mutex& factor_mutex() {
   static std::mutex m;
   return m;
 }
+
+// Every call into CHOLMOD holds one lock (Debian's serial OpenBLAS fails concurrent supernodal
+// factorisations) and makes OpenMP's parallel regions serial (max-active-levels 0): CHOLMOD 3
+// runs its supernodal copy loops on 4 threads whatever the machine or OMP_NUM_THREADS, and on a
+// few cores their hand-offs cost more than the copies (docs/BENCHMARKS.md). libgomp keeps the
+// level process-wide, so a loop of another simulator meanwhile runs on one thread: later, but
+// bit-identical (every loop here gives the same result for any thread count).
+class CholmodCall {
+ public:
+  CholmodCall() : lock_(factor_mutex()), levels_(omp_get_max_active_levels()) {
+    omp_set_max_active_levels(0);
+  }
+  CholmodCall(const CholmodCall&) = delete;
+  CholmodCall& operator=(const CholmodCall&) = delete;
+  ~CholmodCall() { omp_set_max_active_levels(levels_); }
+
+ private:
+  std::lock_guard<std::mutex> lock_;
+  int levels_;
+};
 }  // namespace
 
 struct Simulator::Impl {
@@ -477,12 +497,12 @@ void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<dou
     llt.cholmod().nmethods = 2;
     llt.cholmod().method[0].ordering = CHOLMOD_AMD;
     llt.cholmod().method[1].ordering = CHOLMOD_NESDIS;
-    const std::lock_guard lock(factor_mutex());
+    const CholmodCall call;
     llt.analyzePattern(A);
     analysed = true;
   }
   {
-    const std::lock_guard lock(factor_mutex());
+    const CholmodCall call;
     llt.factorize(A);
   }
   if (llt.info() != Eigen::Success) {
@@ -773,7 +793,7 @@ Eigen::VectorXd direction(const SolveContext& c, const Eigen::VectorXd& rf,
   if (fast) {
     fast->solve(-rf, dx, c.o.threads > 0 ? c.o.threads : omp_get_max_threads());
   } else {
-    const std::lock_guard lock(factor_mutex());
+    const CholmodCall call;
     dx = llt.solve(-rf);
   }
   ++c.prof.back_substitutions;
