@@ -71,9 +71,18 @@ pkg_check_modules(LIBAV REQUIRED libavformat libavcodec libswscale libavutil)
 pkg_check_modules(DLIB REQUIRED dlib-1)
 
 set(SABIOM_WARNINGS -Wall -Wextra -Wpedantic)
+# The CI builds with warnings as errors (scripts/setup.sh test with CI=true).
+option(SABIOM_WERROR "Treat the project's compiler warnings as errors" OFF)
+if(SABIOM_WERROR)
+  list(APPEND SABIOM_WARNINGS -Werror)
+endif()
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   # GCC 12 reports -Wrestrict false positives inside std::string concatenation (GCC bug 105329).
   list(APPEND SABIOM_WARNINGS -Wno-restrict)
+endif()
+if(SABIOM_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  # The sanitizers' checks keep clang from vectorising the `omp simd` loops, which it reports.
+  list(APPEND SABIOM_WARNINGS -Wno-pass-failed)
 endif()
 if(SABIOM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
@@ -107,7 +116,8 @@ if(SABIOM_NATIVE)
     message(WARNING "SABIOM_NATIVE: ${CMAKE_CXX_COMPILER_ID} does not take -march=native; building for the generic CPU")
   endif()
 endif()
-target_compile_definitions(sabiom PRIVATE SABIOM_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/sabiom"
+target_compile_definitions(sabiom PRIVATE SABIOM_VERSION="${PROJECT_VERSION}"
+  SABIOM_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/sabiom"
   SABIOM_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 # nlohmann_json is header-only and used by src/ only: kept out of the installed link interface, so
 # that consumers of the package need not have it.

@@ -30,6 +30,7 @@
 #include <sabiom/rig.hpp>
 #include <sabiom/simulator.hpp>
 #include <sabiom/tissue.hpp>
+#include <sabiom/version.hpp>
 #include <string>
 #include <vector>
 
@@ -184,6 +185,7 @@ PYBIND11_MODULE(sabiom, m) {
   auto error = py::register_exception<Error>(m, "Error", PyExc_RuntimeError);
   py::register_exception<SimulationError>(m, "SimulationError", error.ptr());
 
+  m.attr("__version__") = version();
   m.def("data_dir", &data_dir, "The data folder (rig, expressions) the library reads");
 
   // ---- faces ----

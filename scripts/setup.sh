@@ -111,6 +111,8 @@ build() {
   # relative to the clone), compiles nothing it has compiled before.
   local launcher=()
   command -v ccache >/dev/null 2>&1 && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  # The CI (CI=true) treats the project's warnings as errors.
+  [ "${CI:-}" = true ] && launcher+=(-DSABIOM_WERROR=ON)
   export CCACHE_BASEDIR="$ROOT"
   cmake -S "$ROOT" -B "$dir" -G Ninja "${launcher[@]}" "$@" >/dev/null
   cmake --build "$dir" -j "$JOBS"

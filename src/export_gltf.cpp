@@ -11,6 +11,7 @@
 #include <sabiom/error.hpp>
 #include <sabiom/export.hpp>
 #include <sabiom/mesh.hpp>
+#include <sabiom/version.hpp>
 #include <set>
 #include <sstream>
 #include <string>
@@ -43,7 +44,7 @@ class GlbBuilder {
  public:
   GlbBuilder() {
     model_.asset.version = "2.0";
-    model_.asset.generator = "SABiom 0.1.0";
+    model_.asset.generator = std::string("SABiom ") + version();
     model_.buffers.emplace_back();
   }
 

@@ -13,16 +13,15 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Load increments so that no muscle's input moves by more than `increment` x F_max per solve.
-int increments_for(const Rig& rig, const Controls& c, const State& s, double increment) {
+}  // namespace
+
+int static_increments(const Rig& rig, const Controls& c, const State& s, double increment) {
   double jump = 0;
   for (std::size_t k = 0; k < c.input_n.size(); ++k)
     jump = std::max(jump, std::abs(c.input_n[k] - s.muscle[k].force_n) /
                               std::max(rig.muscles[k].f_max_n, 1e-12));
   return std::max(1, static_cast<int>(std::ceil(jump / increment - 1e-9)));
 }
-
-}  // namespace
 
 // Half the smallest sqrt(m/k) over the free nodes, k the summed stiffness of the springs at the
 // node plus its volume stiffness.
@@ -121,7 +120,7 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
         for (std::size_t k = 0; k < c.input_n.size(); ++k)
           same = same && c.input_n[k] == state.muscle[k].force_n;
         if (!same || f == 0) {
-          const int inc = increments_for(rig, c, state, po.static_increment);
+          const int inc = static_increments(rig, c, state, po.static_increment);
           const StepStats st = solve_static_ramped(sim, state, c, inc);
           res.steps += inc;
           state.time_s = t_frame;
@@ -163,11 +162,15 @@ Eigen::VectorXd static_pose(std::shared_ptr<const Tissue> tissue, const Rig& rig
                             const std::vector<double>& scales, DynamicsOptions dynamics,
                             double increment, StepStats* stats) {
   dynamics.integrator = Integrator::Static;
-  auto model = rig.model(tissue, dynamics);
-  Simulator sim(model);
-  State s = rest_state(*model);
+  Simulator sim(rig.model(std::move(tissue), dynamics));
+  return static_pose(sim, rig, activation, scales, increment, stats);
+}
+
+Eigen::VectorXd static_pose(Simulator& sim, const Rig& rig, const std::vector<double>& activation,
+                            const std::vector<double>& scales, double increment, StepStats* stats) {
+  State s = rest_state(sim.model());
   const Controls c = make_controls(rig, activation, scales);
-  const StepStats st = solve_static_ramped(sim, s, c, increments_for(rig, c, s, increment));
+  const StepStats st = solve_static_ramped(sim, s, c, static_increments(rig, c, s, increment));
   if (stats) *stats = st;
   return s.x;
 }

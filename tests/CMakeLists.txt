@@ -7,6 +7,7 @@ target_link_libraries(sabiom_tests PRIVATE sabiom nlohmann_json::nlohmann_json G
 target_compile_definitions(sabiom_tests PRIVATE
   SABIOM_CLI="$<TARGET_FILE:sabiom_cli>"
   SABIOM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  SABIOM_PROJECT_VERSION="${PROJECT_VERSION}"
   SABIOM_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
 # The tests run the command line: linking them waits for it, compiling them does not
 # (add_dependencies would hold every test object back until the CLI is linked).

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <sabiom/mesh_io.hpp>
+#include <sabiom/version.hpp>
 #include <string>
 
 #include "test_util.hpp"
@@ -27,6 +28,14 @@ nlohmann::json run_info_json(const std::string& args) {
     ADD_FAILURE() << "not JSON (" << e.what() << "): " << r.out;
     return {};
   }
+}
+
+// One version, CMake's project(): the library, the command line and the .glb generator.
+TEST(Cli, VersionIsTheProjectVersion) {
+  EXPECT_STREQ(version(), SABIOM_PROJECT_VERSION);
+  const auto r = run_command(cli("--version"));
+  EXPECT_EQ(r.exit_code, 0) << r.output();
+  EXPECT_EQ(r.out, std::string("sabiom ") + SABIOM_PROJECT_VERSION + "\n");
 }
 
 TEST(Cli, InfoJsonLevel0) {

@@ -214,7 +214,7 @@ TEST(ProtobufReader, MalformedInputThrows) {
   };
   for (const auto& [name, bytes] : bad) {
     SCOPED_TRACE(name);
-    const std::string msg = error_of([&] { (void)read_all(bytes); });
+    const std::string msg = error_of([&b = bytes] { (void)read_all(b); });
     EXPECT_TRUE(contains(msg, "test message")) << msg;
   }
   // A good field before the bad one is still returned.

@@ -438,7 +438,7 @@ TEST(RigFile, SphincterAlongContoursAndTowardAnAxis) {
   };
   for (const auto& [fields, words] : bad) {
     const std::string msg =
-        test::error_of([&] { (void)parse_rig_spec(one_muscle_rig(fields), "bad.json"); });
+        test::error_of([&f = fields] { (void)parse_rig_spec(one_muscle_rig(f), "bad.json"); });
     std::vector<std::string> expect = {"bad.json", "muscle 'test_muscle'"};
     expect.insert(expect.end(), words.begin(), words.end());
     for (const std::string& w : expect)

@@ -366,8 +366,8 @@ LipCreases red_lip_creases(const Tissue& t, const Eigen::VectorXd& x, const Eige
   }
   for (const auto& [edge, tris] : by_edge) {
     if (tris.size() != 2) continue;
-    auto dihedral = [&](const Eigen::VectorXd& p) {
-      const double cosine = normal(p, tris[0]).dot(normal(p, tris[1]));
+    auto dihedral = [&, &t = tris](const Eigen::VectorXd& p) {
+      const double cosine = normal(p, t[0]).dot(normal(p, t[1]));
       return std::acos(std::clamp(cosine, -1.0, 1.0)) * 180.0 / M_PI;
     };
     const double change = std::abs(dihedral(x) - dihedral(rest));

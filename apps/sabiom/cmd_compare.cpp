@@ -143,6 +143,7 @@ int run_compare(const CompareArgs& a) {
   std::vector<Image> rows;
   const Image rest_render = render_frontal(*tissue, rest);
   std::vector<std::string> unavailable;
+  Simulator sim(rig.model(tissue, fit_dynamics()));  // one symbolic factorisation for all
   for (std::size_t e = 0; e < pairs.size(); ++e) {
     const Expression& ex = exprs[e];
     const Timeline tl(rig, ex);
@@ -151,7 +152,7 @@ int run_compare(const CompareArgs& a) {
              std::to_string(tissue->num_nodes()) + " nodes)");
     const auto ts = Clock::now();
     StepStats st;
-    const Eigen::VectorXd x = static_pose(tissue, rig, act, {}, fit_dynamics(), 0.25, &st);
+    const Eigen::VectorXd x = static_pose(sim, rig, act, {}, 0.25, &st);
     progress("  solved in " + fixed(seconds_since(ts), 1) + " s, residual " +
              fixed(st.residual_n, 6) + " N");
     const MouthShape sim_e = mouth_shape(*tissue, x);

@@ -300,6 +300,8 @@ int run_demo(const DemoArgs& a) {
   const int M = static_cast<int>(rig.muscles.size());
   const DynamicsOptions stat = static_options(a.tolerance_n, a.max_iterations, a.threads);
   const Eigen::VectorXd rest = rest_positions(*tissue);
+  // One simulator for the apex solves: they share its symbolic factorisation.
+  Simulator apex_sim(rig.model(tissue, stat));
   progress.advance("tissue and rig");
 
   std::vector<ExpressionResult> results;
@@ -314,7 +316,7 @@ int run_demo(const DemoArgs& a) {
     if (ec) throw file_error(dir.string(), "cannot create folder: " + ec.message());
     // The apex: the static equilibrium at the final activation.
     r.apex_activation = tl.at(std::max(tl.last_key_s(), e.duration_s));
-    r.apex = static_pose(tissue, rig, r.apex_activation, {}, stat, 0.25, &r.stats);
+    r.apex = static_pose(apex_sim, rig, r.apex_activation, {}, 0.25, &r.stats);
     r.m = measure_apex(*tissue, rest, r.apex);
     if (!r.stats.converged)
       progress.note(e.name + ": the apex solve stopped at a residual of " +
@@ -422,7 +424,7 @@ int run_demo(const DemoArgs& a) {
   fe.neutral = skin_positions(*tissue, rest);
   fe.triangles = tissue->face.skin.triangles;
   fe.uv = tissue->face.skin.uv;
-  fe.parts = teeth_parts(Model(tissue, rig.loads(), stat, rig.teeth), rig);
+  fe.parts = teeth_parts(apex_sim.model(), rig);
   for (const auto& r : results) {
     ExpressionPoses p;
     p.name = r.name;
@@ -435,10 +437,11 @@ int run_demo(const DemoArgs& a) {
     DynamicsOptions loose = stat;
     loose.newton_tolerance_n = std::max(a.tolerance_n, 1e-3);
     loose.newton_max_iterations = std::min(a.max_iterations, 20);
+    Simulator sim(rig.model(tissue, loose));
     for (int k = 0; k < M; ++k) {
       std::vector<double> act(M, 0.0);
       act[k] = 1.0;
-      const Eigen::VectorXd x = static_pose(tissue, rig, act, {}, loose, 0.5);
+      const Eigen::VectorXd x = static_pose(sim, rig, act, {}, 0.5);
       fe.muscles.push_back({rig.muscles[k].name, skin_positions(*tissue, x), "muscle"});
     }
     // The groups the ARKit aliases need (mentalis, orbicularis_oris), as `sabiom export` makes
@@ -451,7 +454,7 @@ int run_demo(const DemoArgs& a) {
       for (int k = 0; k < M; ++k)
         if (rig.muscles[k].name.rfind(al.target + ".", 0) == 0) act[k] = 1.0;
       if (have || std::find(act.begin(), act.end(), 1.0) == act.end()) continue;
-      const Eigen::VectorXd x = static_pose(tissue, rig, act, {}, loose, 0.5);
+      const Eigen::VectorXd x = static_pose(sim, rig, act, {}, 0.5);
       fe.muscles.push_back({al.target, skin_positions(*tissue, x), "group"});
     }
     // The ARKit shapes that are combinations of muscles (docs/CLI.md, `sabiom export`).
@@ -459,10 +462,10 @@ int run_demo(const DemoArgs& a) {
       const auto act = arkit_shape_activation(rig, shape);
       if (!act) continue;
       std::vector<Vec3> pose =
-          skin_positions(*tissue, static_pose(tissue, rig, act->activation, {}, loose, 0.5));
+          skin_positions(*tissue, static_pose(sim, rig, act->activation, {}, 0.5));
       if (!act->base.empty()) {
         const std::vector<Vec3> base =
-            skin_positions(*tissue, static_pose(tissue, rig, act->base, {}, loose, 0.5));
+            skin_positions(*tissue, static_pose(sim, rig, act->base, {}, 0.5));
         for (std::size_t v = 0; v < pose.size(); ++v) pose[v] = fe.neutral[v] + pose[v] - base[v];
       }
       fe.muscles.push_back({shape.name, std::move(pose), "arkit"});

@@ -13,6 +13,7 @@
 #include <sabiom/error.hpp>
 #include <sabiom/export.hpp>
 #include <sabiom/expression.hpp>
+#include <sabiom/playback.hpp>
 #include <sabiom/rig.hpp>
 #include <sabiom/simulator.hpp>
 #include <set>
@@ -188,14 +189,10 @@ int run_export(const ExportArgs& a) {
   auto apex = [&](const std::vector<double>& act) -> const std::vector<Vec3>& {
     auto it = apex_cache.find(act);
     if (it != apex_cache.end()) return it->second;
-    State s = rest_state(*static_model);
-    const Controls c = make_controls(rig, act);
-    double jump = 0;  // load steps of at most a quarter of F_max, as `simulate` does
-    for (std::size_t k = 0; k < nm; ++k)
-      jump = std::max(jump, c.input_n[k] / std::max(rig.muscles[k].f_max_n, 1e-12));
-    const int inc = std::max(1, static_cast<int>(std::ceil(jump / 0.25 - 1e-9)));
-    static_stats.note(solve_static_ramped(static_sim, s, c, inc));
-    return apex_cache.emplace(act, skin_positions(*tissue, s.x)).first->second;
+    StepStats st;
+    const Eigen::VectorXd x = static_pose(static_sim, rig, act, {}, 0.25, &st);
+    static_stats.note(st);
+    return apex_cache.emplace(act, skin_positions(*tissue, x)).first->second;
   };
 
   const auto t_static = Clock::now();

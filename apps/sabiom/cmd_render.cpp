@@ -9,6 +9,7 @@
 #include <sabiom/error.hpp>
 #include <sabiom/expression.hpp>
 #include <sabiom/image.hpp>
+#include <sabiom/playback.hpp>
 #include <sabiom/render.hpp>
 #include <sabiom/rig.hpp>
 #include <sabiom/simulator.hpp>
@@ -114,13 +115,7 @@ int run_render(const RenderArgs& a) {
   if (posed && moved) {
     Simulator sim(model);
     const Controls c = make_controls(rig, act, scales);
-    int inc = a.increments;
-    if (inc <= 0) {
-      double jump = 0;
-      for (std::size_t k = 0; k < c.input_n.size(); ++k)
-        jump = std::max(jump, c.input_n[k] / std::max(rig.muscles[k].f_max_n, 1e-12));
-      inc = std::max(1, static_cast<int>(std::ceil(jump / 0.25 - 1e-9)));
-    }
+    const int inc = a.increments > 0 ? a.increments : static_increments(rig, c, state);
     std::ostringstream s;
     s << "static equilibrium of '" << expr.name << "' at t = " << t_apex << " s ("
       << tissue->num_nodes() << " nodes, " << inc << " load increments)";

@@ -3,6 +3,8 @@
 #include <exception>
 #include <iostream>
 #include <sabiom/error.hpp>
+#include <sabiom/version.hpp>
+#include <string>
 
 #include "commands.hpp"
 
@@ -10,7 +12,7 @@ int main(int argc, char** argv) {
   CLI::App app{
       "SABiom: biomechanical facial animation (skin, fascia and bone, driven by lip muscles)"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "sabiom 0.1.0");
+  app.set_version_flag("--version", std::string("sabiom ") + sabiom::version());
   std::function<int()> run;
   auto set_run = [&run](std::function<int()> f) { run = std::move(f); };
   sabiom::cli::add_info(app, set_run);

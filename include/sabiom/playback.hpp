@@ -74,6 +74,11 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
                     const std::vector<double>& scales, const PlaybackOptions& options,
                     const std::function<void(const PlaybackFrame&)>& on_frame = {});
 
+// The load increments of a static solve from `s` to the controls `c`: enough that no muscle's
+// input moves by more than `increment` x F_max per solve.
+[[nodiscard]] int static_increments(const Rig& rig, const Controls& c, const State& s,
+                                    double increment = 0.25);
+
 // The static equilibrium for held activations (per rig muscle), from rest, ramped in load steps
 // of at most `increment` x F_max. Returns the positions (3N).
 [[nodiscard]] Eigen::VectorXd static_pose(std::shared_ptr<const Tissue> tissue, const Rig& rig,
@@ -81,5 +86,11 @@ PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const 
                                           const std::vector<double>& scales = {},
                                           DynamicsOptions dynamics = {}, double increment = 0.25,
                                           StepStats* stats = nullptr);
+// The same on a prepared simulator of a static model (Rig::model with Integrator::Static): poses
+// in a row share its symbolic factorisation, which a new simulator computes again.
+[[nodiscard]] Eigen::VectorXd static_pose(Simulator& sim, const Rig& rig,
+                                          const std::vector<double>& activation,
+                                          const std::vector<double>& scales = {},
+                                          double increment = 0.25, StepStats* stats = nullptr);
 
 }  // namespace sabiom

@@ -127,3 +127,8 @@ def test_exports(tmp_path, tissue, rig, sim):
     assert "\nvt " in obj and "\nvn " in obj
     with pytest.raises(sabiom.Error, match="rows"):
         sabiom.export_face(str(tmp_path), tissue, {"smile": apex[:10]})
+
+
+def test_version_is_the_projects():
+    parts = sabiom.__version__.split(".")
+    assert len(parts) == 3 and all(p.isdigit() for p in parts), sabiom.__version__

@@ -1,0 +1,7 @@
+#include <sabiom/version.hpp>
+
+namespace sabiom {
+
+const char* version() { return SABIOM_VERSION; }
+
+}  // namespace sabiom
