@@ -128,7 +128,7 @@ int main(int argc, char** argv) {
     double lowest_gap = std::numeric_limits<double>::infinity();
     double lowest_height = std::numeric_limits<double>::infinity();
     double max_residual = 0, max_displacement = 0, window_residual = 0;
-    long window_unconverged = 0;
+    long window_unconverged = 0, redos = 0, window_redos = 0;
     int max_iterations = 0;
     std::vector<double> act(names.size());
     bool failed = false;
@@ -160,6 +160,10 @@ int main(int argc, char** argv) {
         ++nonconverged;
         ++window_unconverged;
       }
+      if (st.tangent_redo) {
+        ++redos;
+        ++window_redos;
+      }
       max_iterations = std::max(max_iterations, st.iterations);
       max_residual = std::max(max_residual, st.residual_n);
       window_residual = std::max(window_residual, st.residual_n);
@@ -187,11 +191,12 @@ int main(int argc, char** argv) {
         std::printf(
             "%5.0f s wall: %ld steps, %.1f s simulated, %.1f ms/step, lowest lip gap %.3g mm, "
             "lowest height above bone %.3g mm, since the last line %ld unconverged steps and "
-            "largest residual %.3g N, peak RSS %.1f MB\n",
+            "largest residual %.3g N, %ld steps redone with the tangent matrix, peak RSS %.1f MB\n",
             w, steps, static_cast<double>(steps) * dt, 1e3 * w / static_cast<double>(steps),
             1e3 * lowest_gap, 1e3 * lowest_height, window_unconverged, window_residual,
-            peak_rss_mb());
+            window_redos, peak_rss_mb());
         window_unconverged = 0;
+        window_redos = 0;
         window_residual = 0;
         std::fflush(stdout);
         next_report += 30;
@@ -208,9 +213,9 @@ int main(int argc, char** argv) {
                 blowups);
     std::printf("soak: %d fast and %d slow ramps over %zu channels\n", fast, slow, names.size());
     std::printf(
-        "soak: Newton iterations per step at most %d, %ld steps not converged, largest "
-        "residual %.3g N, largest displacement %.2f mm\n",
-        max_iterations, nonconverged, max_residual, 1e3 * max_displacement);
+        "soak: Newton iterations per step at most %d, %ld steps not converged, %ld redone with "
+        "the tangent matrix, largest residual %.3g N, largest displacement %.2f mm\n",
+        max_iterations, nonconverged, redos, max_residual, 1e3 * max_displacement);
     std::printf(
         "soak: lowest lip seam gap %.4g mm (%ld crossings), lowest height above bone "
         "%.4g mm (%ld nodes beneath)\n",

@@ -139,17 +139,30 @@ case "$MODE" in
     ;;
   test)
     build "$BUILD" -DCMAKE_BUILD_TYPE=Release
-    log "tests (Release)"
-    (cd "$BUILD" && ctest --output-on-failure -j "$JOBS")
-    log "tests under AddressSanitizer + UndefinedBehaviorSanitizer (clang)"
+    # The Release tests and the sanitizer build at once: each leaves a core idle at its end (the
+    # longest test, the last objects and links), which the other fills. The build's output goes
+    # to its log, printed when it is done.
+    log "tests (Release), and meanwhile the AddressSanitizer + UndefinedBehaviorSanitizer build"
     # clang: it compiles the sanitizers' checks in a third of GCC's time, and its libFuzzer (in
     # libclang-rt-14-dev) builds the readers' fuzz targets in the same folder. Line tables only:
     # file:line in the reports at a fraction of full debug information's compile time.
     build "$BUILD-asan" -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DSABIOM_SANITIZE=ON -DSABIOM_BUILD_BENCH=OFF \
-      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -gline-tables-only -DNDEBUG"
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -gline-tables-only -DNDEBUG" >"$BUILD-asan.log" 2>&1 &
+    asan_build=$!
+    release_tests=0
+    (cd "$BUILD" && ctest --output-on-failure -j "$JOBS") || release_tests=$?
+    asan_built=0
+    wait "$asan_build" || asan_built=$?
+    log "the sanitizer build's log ($BUILD-asan.log), last lines:"
+    tail -n 5 "$BUILD-asan.log"
+    [ "$release_tests" -eq 0 ] || { log "Release tests failed"; exit "$release_tests"; }
+    [ "$asan_built" -eq 0 ] || { cat "$BUILD-asan.log"; log "the sanitizer build failed"; exit 1; }
+    log "tests under AddressSanitizer + UndefinedBehaviorSanitizer (clang)"
+    # A failed test runs once more: LeakSanitizer's stop-the-world tracer crashes now and then at a
+    # process's exit ("Tracer caught signal 11", google/sanitizers#1353); a real finding fails twice.
     (cd "$BUILD-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-      SABIOM_SANITIZER_BUILD=1 ctest --output-on-failure -j "$JOBS")
+      SABIOM_SANITIZER_BUILD=1 ctest --output-on-failure -j "$JOBS" --repeat until-pass:2)
     log "fuzz targets (clang, ASan + UBSan): ${SABIOM_FUZZ_SECONDS:-20} s each"
     SABIOM_FUZZ_BUILD="$BUILD-asan" SABIOM_FUZZ_JOBS="$JOBS" \
       bash "$ROOT/scripts/fuzz.sh" "${SABIOM_FUZZ_SECONDS:-20}"

@@ -100,7 +100,8 @@ namespace {
 // What the implicit solves (Simulator::factor_system and ::minimize) and the explicit
 // integrators read from the model, and the profile their stages add to.
 struct SolveContext {
-  SolveContext(const Model& model, bool inertia, StageProfile& profile)
+  // `tangent_redo`: a constant-matrix step solved again with the tangent matrix.
+  SolveContext(const Model& model, bool inertia, StageProfile& profile, bool tangent_redo = false)
       : m(model),
         o(model.options()),
         t(model.tissue()),
@@ -108,7 +109,7 @@ struct SolveContext {
         nf(static_cast<int>(model.free_nodes.size())),
         alpha(o.mass_damping_per_s),
         beta(inertia ? o.stiffness_damping_s : 0.0),
-        constant(inertia && o.system_matrix == SystemMatrix::Constant),
+        constant(inertia && !tangent_redo && o.system_matrix == SystemMatrix::Constant),
         mass_diag(3 * nf),
         prof(profile) {
     for (int q = 0; q < nf; ++q)
@@ -161,6 +162,9 @@ struct Simulator::Impl {
     [[nodiscard]] const cholmod_factor& factor() const { return *this->m_cholmodFactor; }
   };
   Llt llt, llt_static;
+  // The tangent matrix of the constant-matrix steps redone (DynamicsOptions::
+  // tangent_fallback_residual_n), apart from the constant factor in `llt` that the others reuse.
+  Llt llt_tangent;
   // The constant matrix's factor in single precision: its back-substitutions, bound by memory
   // traffic, read half the bytes (supernodal_solve.hpp).
   SupernodalSolve<float> fast;
@@ -176,7 +180,11 @@ struct Simulator::Impl {
   std::vector<Eigen::VectorXf> skull_z;
   std::vector<Vec3> skull_z_normal;  // the normal each skull_z was made for
   bool factored = false;
-  bool analysed = false, analysed_static = false;
+  bool analysed = false, analysed_static = false, analysed_tangent = false;
+  // The factor of a solve: the static one, a tangent redo's, or backward Euler's.
+  Llt& factor_for(bool inertia, bool tangent_redo) {
+    return !inertia ? llt_static : tangent_redo ? llt_tangent : llt;
+  }
   double factored_h = 0;
 };
 
@@ -400,7 +408,21 @@ StepStats Simulator::step(State& state, const Controls& controls) {
     Timer tm(profile_.constraints_s);
     stats.constrained = project_constraints(m, next.x, &next.v);
   } else {  // BackwardEuler: minimise the incremental potential
+    const Eigen::VectorXd x_start = next.x;
     stats = minimize(state, next, F1, h, true);
+    // A constant-matrix step that ends far from its equilibrium is solved again with the tangent
+    // matrix: its error would otherwise enter the next step's start through the velocity, and
+    // under sustained fast loading grow step by step into a blow-up.
+    const double redo_n = o.tangent_fallback_residual_n;
+    if (o.system_matrix == SystemMatrix::Constant && redo_n > 0 && stats.residual_n > redo_n) {
+      next.x = x_start;
+      const StepStats constant_try = stats;
+      stats = minimize(state, next, F1, h, true, true);
+      stats.iterations += constant_try.iterations;
+      stats.factorizations += constant_try.factorizations;
+      stats.tangent_redo = true;
+      ++profile_.tangent_redos;
+    }
   }
   if (o.integrator != Integrator::BackwardEuler) {
     for (int i : m.jaw_prescribed)  // the jaw's own velocity over the step
@@ -447,8 +469,9 @@ StepStats Simulator::solve_static(State& state, const Controls& controls) {
 // The system matrix of `minimize` at `x_at` (with the constant matrix: at rest, whatever x_at),
 // assembled and factorised; `reg` is the static solve's Levenberg-Marquardt term [1/s^2].
 void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<double>& F, double h,
-                              bool inertia, double reg, std::int64_t step, double time_s) {
-  const SolveContext ctx(*model_, inertia, profile_);
+                              bool inertia, double reg, std::int64_t step, double time_s,
+                              bool tangent_redo) {
+  const SolveContext ctx(*model_, inertia, profile_, tangent_redo);
   const auto& [m, o, t, N, nf, alpha, beta, constant, mass_diag, prof] = ctx;
   if (!impl_->jx) {
     impl_->jx = std::make_unique<BlockJacobian>(m);
@@ -489,8 +512,10 @@ void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<dou
     impl_->system->fill(kx, beta > 0 ? impl_->jv.get() : nullptr, inertia ? 1.0 / h : 0.0, diag);
   }
   Timer tm(profile_.factorization_s);
-  auto& llt = inertia ? impl_->llt : impl_->llt_static;
-  bool& analysed = inertia ? impl_->analysed : impl_->analysed_static;
+  auto& llt = impl_->factor_for(inertia, tangent_redo);
+  bool& analysed = !inertia       ? impl_->analysed_static
+                   : tangent_redo ? impl_->analysed_tangent
+                                  : impl_->analysed;
   if (!analysed) {
     // Fill-reducing ordering: the better of minimum degree (AMD) and nested dissection (which
     // fills less on the finer faces).
@@ -511,7 +536,7 @@ void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<dou
                               " s): the system matrix is not positive definite",
                           step, time_s, -1);
   }
-  if (inertia) {
+  if (inertia && !tangent_redo) {
     impl_->factored = true;
     impl_->factored_h = h;
   }
@@ -875,8 +900,8 @@ StepStats finish(const SolveContext& c, const State& state, State& next, double 
 // the start (warm start, constraints, factor), then per iteration the direction (with the
 // contact correction), Anderson mixing, the line search and the refactorisation policy.
 StepStats Simulator::minimize(const State& state, State& next, const std::vector<double>& F,
-                              double h, bool inertia) {
-  const SolveContext ctx(*model_, inertia, profile_);
+                              double h, bool inertia, bool tangent_redo) {
+  const SolveContext ctx(*model_, inertia, profile_, tangent_redo);
   const auto& [m, o, t, N, nf, alpha, beta, constant, mass_diag, prof] = ctx;
   StepStats stats;
   Merit merit(ctx, state, F, h, inertia);
@@ -891,12 +916,12 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   // (Levenberg-Marquardt: shorter, more gradient-like steps), relaxed again after good steps.
   double reg = 0;
   auto refactor = [&](const Eigen::VectorXd& x_at) {
-    factor_system(x_at, F, h, inertia, reg, next.step, next.time_s);
+    factor_system(x_at, F, h, inertia, reg, next.step, next.time_s, tangent_redo);
     ++stats.factorizations;
   };
   Iterate cur;
   cur.x = start_point(ctx, state, next, merit.target(), inertia);
-  if (!inertia || !impl_->factored || impl_->factored_h != h) refactor(cur.x);
+  if (!inertia || tangent_redo || !impl_->factored || impl_->factored_h != h) refactor(cur.x);
   cur.norm = merit.evaluate(cur.x, cur.r, cur.phi, cur.pressed);
   int fresh = 0;  // iterations since the last factorisation
   const int max_it = constant ? o.constant_max_iterations : o.newton_max_iterations;
@@ -911,7 +936,7 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
     stats.iterations = it + 1;
     for (int q = 0; q < nf; ++q) rf.segment<3>(3 * q) = cur.r.segment<3>(3 * m.free_nodes[q]);
     const Eigen::VectorXd dx = direction(ctx, rf, constant && !exact ? &impl_->fast : nullptr,
-                                         inertia ? impl_->llt : impl_->llt_static, contacts, cur);
+                                         impl_->factor_for(inertia, tangent_redo), contacts, cur);
     stats.step_m = 0;
     for (int q = 0; q < nf; ++q) stats.step_m = std::max(stats.step_m, dx.segment<3>(3 * q).norm());
     // (Not while the static solve's Levenberg-Marquardt term shortens the steps.)

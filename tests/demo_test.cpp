@@ -39,10 +39,13 @@ const fs::path& demo_dir() {
     const fs::path d = fs::path(SABIOM_TEST_TMP) / "demo";
     std::error_code ec;
     fs::remove_all(d, ec);
+    // Under the sanitizers without the .glb's single-muscle targets: the same static solves as
+    // the apex poses, forty more of them (the Release run checks the targets, in three.js).
+    const std::string targets = test::sanitizer_build() ? " --no-muscle-targets" : "";
     const auto r =
         run_command(cli("demo --subdivide 0 --expressions joy,kiss --size 160 "
-                        "--movie-size 96 --fps 10 --dt 0.02 --out " +
-                        shell_quote(d.string())));
+                        "--movie-size 96 --fps 10 --dt 0.02" +
+                        targets + " --out " + shell_quote(d.string())));
     EXPECT_EQ(r.exit_code, 0) << r.output();
     EXPECT_TRUE(contains(r.output(), "index.html")) << r.output();
     return d;

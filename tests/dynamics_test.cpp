@@ -773,6 +773,49 @@ TEST(FaceSolvePrecision, SingleAndDoubleDirectionsReachTheSameConvergedMotion) {
   EXPECT_LT(largest_difference_m(a.state, b.state), 1e-6);
 }
 
+// A constant-matrix step that ends above DynamicsOptions::tangent_fallback_residual_n is solved
+// again with the tangent matrix: with the threshold at nothing, every step is, and the motion is
+// the one the tangent matrix gives throughout; at the default threshold a moderate load needs none.
+TEST(FaceTangentRedo, StepsLeftFarFromEquilibriumAreSolvedAgainWithTheTangentMatrix) {
+  auto t = test::face_tissue(0);
+  const MuscleLoad mu = test::patch_muscle(*t, 61, 6e-3, true);
+  const DynamicsOptions o = options(Integrator::BackwardEuler, 1.0 / 60);
+  const int steps = 6;
+  struct Run {
+    State state;
+    StageProfile profile;
+    int redone = 0, converged = 0;
+  };
+  auto run = [&](const DynamicsOptions& d) {
+    auto m = make_model(t, {mu}, d);
+    Simulator sim(m);
+    Run r{rest_state(*m), {}};
+    for (int k = 0; k < steps; ++k) {
+      const StepStats st = sim.step(r.state, Controls{{0.5}});
+      r.redone += st.tangent_redo;
+      r.converged += st.converged;
+    }
+    r.profile = sim.profile();
+    return r;
+  };
+  DynamicsOptions always = o;
+  always.tangent_fallback_residual_n = 1e-12;
+  DynamicsOptions tangent = o;
+  tangent.system_matrix = SystemMatrix::Tangent;
+  const Run plain = run(o), redone = run(always), reference = run(tangent);
+  EXPECT_EQ(plain.redone, 0);
+  EXPECT_EQ(plain.profile.tangent_redos, 0);
+  EXPECT_EQ(redone.redone, steps);
+  EXPECT_EQ(redone.profile.tangent_redos, steps);
+  EXPECT_EQ(redone.converged, steps) << "the tangent solves converge";
+  EXPECT_EQ(reference.profile.tangent_redos, 0) << "only the constant matrix is redone";
+  const auto m = make_model(t, {mu}, o);
+  EXPECT_GT(largest_difference_m(redone.state, rest_state(*m)), 1e-4) << "the load moved nothing";
+  const double d = largest_difference_m(redone.state, reference.state);
+  std::cout << "[ measure ] redone against tangent throughout: " << d * 1e3 << " mm\n";
+  EXPECT_LT(d, 1e-6);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Failures: non-finite state and input.
 

@@ -618,17 +618,18 @@ TEST(SimulateCli, WritesFramesCsvSummaryAndProfile) {
             prof.at("newton_iterations").get<long long>());
   EXPECT_GT(prof.at("newton_iterations").get<long long>(), 0);
   EXPECT_GE(prof.at("double_fallbacks").get<long long>(), 0);
+  EXPECT_EQ(prof.at("tangent_redos").get<long long>(), 0) << "a gentle expression at level 0";
   // --solver-log: one row per step, the residual's node named by surface and vertex.
   const auto sl = read_lines(out / "solver.csv");
   ASSERT_EQ(sl.size(), 11u);
   EXPECT_EQ(sl[0],
             "step,t_s,iterations,residual_n,residual_node,residual_at,step_m,converged,"
-            "factorizations,constrained");
+            "factorizations,constrained,tangent_redo");
   for (std::size_t k = 1; k < sl.size(); ++k) {
     std::vector<std::string> f;
     std::stringstream row(sl[k]);
     for (std::string c; std::getline(row, c, ',');) f.push_back(c);
-    ASSERT_EQ(f.size(), 10u) << sl[k];
+    ASSERT_EQ(f.size(), 11u) << sl[k];
     EXPECT_EQ(std::stoi(f[0]), static_cast<int>(k)) << sl[k];
     EXPECT_NEAR(std::stod(f[1]), 0.01 * static_cast<double>(k), 1e-9) << sl[k];
     EXPECT_GE(std::stoi(f[2]), 1) << sl[k];

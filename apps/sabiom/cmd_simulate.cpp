@@ -189,6 +189,7 @@ struct SimulateArgs {
   double dt_s = 0;                   // 0: the integrator's default
   double tolerance_n = 0;            // 0: the engine's default
   double step_tolerance_m = -1;      // < 0: the engine's default
+  double tangent_fallback_n = -1;    // < 0: the engine's default
   int max_iterations = 0;            // 0: the engine's default
   int threads = 1;                   // force loops and back-substitutions (0: all cores)
   std::string precision = "single";  // the constant matrix's back-substitutions
@@ -229,6 +230,7 @@ int run_simulate(const SimulateArgs& a) {
   po.dynamics.integrator = integ;
   if (a.tolerance_n > 0) po.dynamics.newton_tolerance_n = a.tolerance_n;
   if (a.step_tolerance_m >= 0) po.dynamics.newton_step_tolerance_m = a.step_tolerance_m;
+  if (a.tangent_fallback_n >= 0) po.dynamics.tangent_fallback_residual_n = a.tangent_fallback_n;
   if (a.max_iterations > 0) {
     po.dynamics.newton_max_iterations = a.max_iterations;
     po.dynamics.constant_max_iterations = a.max_iterations;
@@ -388,15 +390,15 @@ int run_simulate(const SimulateArgs& a) {
     const std::string path = (fs::path(a.out) / "solver.csv").string();
     std::ofstream sl(path);
     sl << "step,t_s,iterations,residual_n,residual_node,residual_at,step_m,converged,"
-          "factorizations,constrained\n";
+          "factorizations,constrained,tangent_redo\n";
     char buf[256];
     for (const StepRecord& rec : run.step_log) {
       const StepStats& st = rec.stats;
-      std::snprintf(buf, sizeof buf, "%lld,%.6f,%d,%.6g,%d,%s,%.6g,%d,%d,%d\n",
-                    static_cast<long long>(rec.step), rec.t_s, st.iterations, st.residual_n,
-                    st.residual_node,
-                    st.residual_node >= 0 ? node_name(st.residual_node).c_str() : "", st.step_m,
-                    st.converged ? 1 : 0, st.factorizations, st.constrained);
+      std::snprintf(
+          buf, sizeof buf, "%lld,%.6f,%d,%.6g,%d,%s,%.6g,%d,%d,%d,%d\n",
+          static_cast<long long>(rec.step), rec.t_s, st.iterations, st.residual_n, st.residual_node,
+          st.residual_node >= 0 ? node_name(st.residual_node).c_str() : "", st.step_m,
+          st.converged ? 1 : 0, st.factorizations, st.constrained, st.tangent_redo ? 1 : 0);
       sl << buf;
     }
     if (!sl) throw file_error(path, "cannot write");
@@ -433,6 +435,7 @@ int run_simulate(const SimulateArgs& a) {
                        {"force_evaluations", p.force_evaluations},
                        {"back_substitutions", p.back_substitutions},
                        {"double_fallbacks", p.double_fallbacks},
+                       {"tangent_redos", p.tangent_redos},
                        {"stages", stages}};
     write_json((fs::path(a.out) / "profile.json").string(), prof);
     std::printf(
@@ -504,6 +507,10 @@ void add_simulate(CLI::App& app, std::function<void(std::function<int()>)> set_r
   cmd->add_option("--step-tolerance", a->step_tolerance_m,
                   "Newton tolerance on the step: stop when no node moves more than this in an "
                   "iteration [m] (default 1e-7; 0: the residual test alone)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--tangent-fallback", a->tangent_fallback_n,
+                  "Backward Euler with the constant matrix: a step that ends with a residual "
+                  "above this [N] is solved again with the tangent matrix (default 10; 0: never)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--max-iterations", a->max_iterations,
                   "Newton iterations per solve at most (backward-euler, static)")

@@ -179,6 +179,13 @@ struct DynamicsOptions {
   // keeps joy's landmarks within a fraction of a millimetre of fully converged steps
   // (docs/BENCHMARKS.md, one step of each integrator).
   int constant_max_iterations = 4;
+  // ... and a step that ends with a residual above this [N] is solved again with the tangent
+  // matrix (Newton, up to newton_max_iterations; StepStats::tangent_redo): an error left that
+  // large enters the next step's start through the velocity and, under sustained fast loading,
+  // grows step by step into a blow-up (0: never). Far above the residuals the shipped
+  // expressions' steps end with, so their motion keeps to the constant matrix alone
+  // (docs/BENCHMARKS.md, soak test).
+  double tangent_fallback_residual_n = 10.0;
   // Anderson acceleration of the iterations with SystemMatrix::Constant: the number of past
   // iterates combined (0: off).
   int anderson_history = 5;

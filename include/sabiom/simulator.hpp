@@ -38,6 +38,9 @@ struct StageProfile {
   // Single-precision directions that failed the line search, after which the step went on with
   // the double-precision factor (SolvePrecision::Single).
   std::int64_t double_fallbacks = 0;
+  // Constant-matrix steps solved again with the tangent matrix
+  // (DynamicsOptions::tangent_fallback_residual_n).
+  std::int64_t tangent_redos = 0;
 };
 
 struct StepStats {
@@ -49,6 +52,9 @@ struct StepStats {
   int constrained = 0;     // nodes moved by projections in the last iteration
   bool converged = true;   // residual below newton_tolerance_n, or step below
                            // newton_step_tolerance_m
+  // A constant-matrix step solved again with the tangent matrix (its iterations and
+  // factorisations above count both solves; DynamicsOptions::tangent_fallback_residual_n).
+  bool tangent_redo = false;
 };
 
 class Simulator {
@@ -65,9 +71,9 @@ class Simulator {
   StepStats step(State& state, const Controls& controls);
 
   // Builds now the work that the model's integrator reuses across steps: with backward Euler and
-  // the constant system matrix, its assembly and sparse Cholesky factorisation (at level 1
-  // ~0.2 s, ten steps' worth), which the first step would otherwise do. Optional; the results are
-  // bit-identical either way. Counted in profile() like the step's own work.
+  // the constant system matrix, its assembly and sparse Cholesky factorisation, which the first
+  // step would otherwise do. Optional; the results are bit-identical either way. Counted in
+  // profile() like the step's own work.
   void prepare();
 
   // Static equilibrium for the muscle inputs held (their force states set to the inputs).
@@ -77,10 +83,12 @@ class Simulator {
   void reset_profile() { profile_ = {}; }
 
  private:
+  // `tangent_redo`: a constant-matrix step solved again with the tangent matrix.
   StepStats minimize(const State& state, State& next, const std::vector<double>& muscle_force_n,
-                     double h, bool inertia);
+                     double h, bool inertia, bool tangent_redo = false);
   void factor_system(const Eigen::VectorXd& x_at, const std::vector<double>& muscle_force_n,
-                     double h, bool inertia, double reg, std::int64_t step, double time_s);
+                     double h, bool inertia, double reg, std::int64_t step, double time_s,
+                     bool tangent_redo = false);
   struct Impl;
   std::shared_ptr<const Model> model_;
   std::unique_ptr<Impl> impl_;
