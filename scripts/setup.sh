@@ -143,12 +143,13 @@ case "$MODE" in
     # longest test, the last objects and links), which the other fills. The build's output goes
     # to its log, printed when it is done.
     log "tests (Release), and meanwhile the AddressSanitizer + UndefinedBehaviorSanitizer build"
-    # clang: it compiles the sanitizers' checks in a third of GCC's time, and its libFuzzer (in
-    # libclang-rt-14-dev) builds the readers' fuzz targets in the same folder. Line tables only:
-    # file:line in the reports at a fraction of full debug information's compile time.
+    # clang: it compiles the sanitizers' checks far faster than GCC (docs/BENCHMARKS.md, CI), and
+    # its libFuzzer (in libclang-rt-14-dev) builds the readers' fuzz targets in the same folder.
+    # Line tables only: file:line in the reports at a fraction of full debug information's cost;
+    # -O1 compiles in three quarters of -O2's time and the tests run about as fast.
     build "$BUILD-asan" -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DSABIOM_SANITIZE=ON -DSABIOM_BUILD_BENCH=OFF \
-      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -gline-tables-only -DNDEBUG" >"$BUILD-asan.log" 2>&1 &
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" >"$BUILD-asan.log" 2>&1 &
     asan_build=$!
     release_tests=0
     (cd "$BUILD" && ctest --output-on-failure -j "$JOBS") || release_tests=$?
@@ -159,8 +160,9 @@ case "$MODE" in
     [ "$release_tests" -eq 0 ] || { log "Release tests failed"; exit "$release_tests"; }
     [ "$asan_built" -eq 0 ] || { cat "$BUILD-asan.log"; log "the sanitizer build failed"; exit 1; }
     log "tests under AddressSanitizer + UndefinedBehaviorSanitizer (clang)"
-    # A failed test runs once more: LeakSanitizer's stop-the-world tracer crashes now and then at a
-    # process's exit ("Tracer caught signal 11", google/sanitizers#1353); a real finding fails twice.
+    # A failed test runs once more: LeakSanitizer's stop-the-world tracer can crash at a process's
+    # exit ("Tracer caught signal 11", google/sanitizers#1353; tests/CMakeLists.txt removes the
+    # known cause, llvmpipe's threads); a real finding fails twice.
     (cd "$BUILD-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
       SABIOM_SANITIZER_BUILD=1 ctest --output-on-failure -j "$JOBS" --repeat until-pass:2)
     log "fuzz targets (clang, ASan + UBSan): ${SABIOM_FUZZ_SECONDS:-20} s each"

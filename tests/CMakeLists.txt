@@ -17,7 +17,14 @@ target_precompile_headers(sabiom_tests PRIVATE
   <gtest/gtest.h> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Sparse>
   <sabiom/simulator.hpp> <sabiom/rig.hpp> <sabiom/tissue.hpp> <sabiom/face.hpp>
   <algorithm> <cmath> <filesystem> <map> <memory> <string> <vector>)
-gtest_discover_tests(sabiom_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+# Under the sanitizers Mesa's llvmpipe renders on the calling thread (LP_NUM_THREADS=0): with its
+# worker threads alive at exit, LeakSanitizer's stop-the-world tracer crashes in most runs of a
+# rendering process ("Tracer caught signal 11"); the pictures are the same either way.
+set(_sabiom_test_env)
+if(SABIOM_SANITIZE)
+  set(_sabiom_test_env ENVIRONMENT LP_NUM_THREADS=0)
+endif()
+gtest_discover_tests(sabiom_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 ${_sabiom_test_env})
 # Costs, processor counts and labels of the discovered tests (read by ctest after discovery).
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_SOURCE_DIR}/test_properties.cmake)
 # Internal headers of src/ (supernodal_solve.hpp) and CHOLMOD, for the tests of src/ internals.
