@@ -94,47 +94,20 @@ if(SABIOM_FUZZ)
   return()
 endif()
 
-file(GLOB SABIOM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(sabiom ${SABIOM_SOURCES})
+# The library, one target per layer (docs/ARCHITECTURE.md): each links only what its layer needs
+# and the layers below it; sabiom::sabiom is all of them.
+include(cmake/SabiomModule.cmake)
+add_subdirectory(src/core)
+add_subdirectory(src/tissue)
+add_subdirectory(src/physics)
+add_subdirectory(src/rig)
+add_subdirectory(src/io)
+add_subdirectory(src/render)
+add_subdirectory(src/analysis)
+add_library(sabiom INTERFACE)
 add_library(sabiom::sabiom ALIAS sabiom)
-target_include_directories(sabiom PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_compile_options(sabiom PRIVATE ${SABIOM_WARNINGS})
-# sqrt without errno, and floating-point operations that may be computed on both sides of a
-# selection, so that loops with sqrt and selections vectorise (the spring forces). Neither changes
-# a result: nothing here reads errno or traps floating-point exceptions (NaN and infinity are
-# found by value, Simulator's checks).
-target_compile_options(sabiom PRIVATE -fno-math-errno -fno-trapping-math)
-if(SABIOM_NATIVE)
-  include(CheckCXXCompilerFlag)
-  check_cxx_compiler_flag("-march=native -mno-avx512f" SABIOM_HAS_MARCH_NATIVE)
-  if(SABIOM_HAS_MARCH_NATIVE)
-    # PUBLIC: everything that includes the headers must agree on Eigen's vector alignment.
-    target_compile_options(sabiom PUBLIC -march=native -mno-avx512f)
-  else()
-    message(WARNING "SABIOM_NATIVE: ${CMAKE_CXX_COMPILER_ID} does not take -march=native; building for the generic CPU")
-  endif()
-endif()
-target_compile_definitions(sabiom PRIVATE SABIOM_VERSION="${PROJECT_VERSION}"
-  SABIOM_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/sabiom"
-  SABIOM_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
-# nlohmann_json is header-only and used by src/ only: kept out of the installed link interface, so
-# that consumers of the package need not have it.
-target_link_libraries(sabiom PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>
-  $<BUILD_INTERFACE:sabiom_cholmod> OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
-target_include_directories(sabiom PRIVATE ${CHOLMOD_INCLUDE_DIR})
-# Full library paths: exported as such (LINK_ONLY) for static consumers of the installed package.
-target_link_libraries(sabiom PRIVATE ${PNG_LIBRARIES} ${EPOXY_LIBRARY})
-target_include_directories(sabiom PRIVATE ${PNG_INCLUDE_DIRS} ${EPOXY_INCLUDE_DIR})
-target_link_libraries(sabiom PRIVATE ${LIBAV_LINK_LIBRARIES})
-target_include_directories(sabiom PRIVATE ${LIBAV_INCLUDE_DIRS})
-target_link_libraries(sabiom PRIVATE ${DLIB_LINK_LIBRARIES} ${DLIB_LDFLAGS_OTHER})
-target_include_directories(sabiom SYSTEM PRIVATE ${DLIB_INCLUDE_DIRS})
-if(NOT BUILD_SHARED_LIBS)
-  # Static consumers of the installed package need CHOLMOD and OpenMP too.
-  target_link_libraries(sabiom INTERFACE $<INSTALL_INTERFACE:${CHOLMOD_LIBRARY};${SUITESPARSE_CONFIG_LIBRARY}>)
-endif()
+target_link_libraries(sabiom INTERFACE sabiom_core sabiom_tissue sabiom_physics sabiom_rig
+  sabiom_io sabiom_render sabiom_analysis)
 
 file(GLOB SABIOM_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/apps/sabiom/*.cpp)
 add_executable(sabiom_cli ${SABIOM_APP_SOURCES})
@@ -188,11 +161,13 @@ if(SABIOM_FUZZ_TARGETS)
     message(FATAL_ERROR "SABIOM_FUZZ_TARGETS needs clang and SABIOM_SANITIZE=ON")
   endif()
   # Coverage for libFuzzer in the readers alone: the physics the tests run stays uninstrumented.
-  set(_sabiom_readers error mesh mesh_io face mediapipe protobuf image export_pc2 rig teeth
-      expression view_script photo)
+  set(_sabiom_readers core/error core/mesh io/mesh_io io/face_io tissue/face io/mediapipe
+      io/protobuf render/image io/export_pc2 rig/rig tissue/teeth rig/expression
+      render/view_script analysis/photo)
   list(TRANSFORM _sabiom_readers PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/src/)
   list(TRANSFORM _sabiom_readers APPEND .cpp)
-  set_source_files_properties(${_sabiom_readers} TARGET_DIRECTORY sabiom PROPERTIES
+  set_source_files_properties(${_sabiom_readers} TARGET_DIRECTORY sabiom_core sabiom_tissue
+    sabiom_rig sabiom_io sabiom_render sabiom_analysis PROPERTIES
     COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
   add_subdirectory(fuzz)
 endif()

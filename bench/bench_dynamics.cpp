@@ -4,10 +4,11 @@
 
 #include <map>
 #include <memory>
-#include <sabiom/face.hpp>
-#include <sabiom/forces.hpp>
-#include <sabiom/playback.hpp>
-#include <sabiom/simulator.hpp>
+#include <sabiom/io/face_io.hpp>
+#include <sabiom/physics/forces.hpp>
+#include <sabiom/physics/simulator.hpp>
+#include <sabiom/rig/playback.hpp>
+#include <sabiom/tissue/face.hpp>
 
 namespace {
 

@@ -17,11 +17,12 @@
 #include <limits>
 #include <memory>
 #include <random>
-#include <sabiom/face.hpp>
-#include <sabiom/forces.hpp>
-#include <sabiom/rig.hpp>
-#include <sabiom/simulator.hpp>
-#include <sabiom/tissue.hpp>
+#include <sabiom/io/face_io.hpp>
+#include <sabiom/physics/forces.hpp>
+#include <sabiom/physics/simulator.hpp>
+#include <sabiom/rig/rig.hpp>
+#include <sabiom/tissue/face.hpp>
+#include <sabiom/tissue/tissue.hpp>
 #include <string>
 #include <vector>
 
@@ -216,6 +217,9 @@ int main(int argc, char** argv) {
         "soak: Newton iterations per step at most %d, %ld steps not converged, %ld redone with "
         "the tangent matrix, largest residual %.3g N, largest displacement %.2f mm\n",
         max_iterations, nonconverged, redos, max_residual, 1e3 * max_displacement);
+    std::printf("soak: %lld contact vectors dropped to keep the contact cache within %.0f MB\n",
+                static_cast<long long>(sim->profile().contact_vectors_dropped),
+                options.contact_cache_bytes / (1024.0 * 1024.0));
     std::printf(
         "soak: lowest lip seam gap %.4g mm (%ld crossings), lowest height above bone "
         "%.4g mm (%ld nodes beneath)\n",

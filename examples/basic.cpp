@@ -4,12 +4,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <sabiom/error.hpp>
-#include <sabiom/face.hpp>
-#include <sabiom/mesh_io.hpp>
-#include <sabiom/rig.hpp>
-#include <sabiom/simulator.hpp>
-#include <sabiom/tissue.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/io/face_io.hpp>
+#include <sabiom/io/mesh_io.hpp>
+#include <sabiom/physics/simulator.hpp>
+#include <sabiom/rig/rig.hpp>
+#include <sabiom/tissue/face.hpp>
+#include <sabiom/tissue/tissue.hpp>
 #include <vector>
 
 int main(int argc, char** argv) {

@@ -11,9 +11,9 @@ endif()
 if(SABIOM_FUZZ)
   # A fuzz-only build folder: the readers and what they link against, a fraction of the library,
   # every file with libFuzzer's coverage.
-  set(SABIOM_FUZZ_SOURCES error mesh mesh_io face mediapipe protobuf image export_pc2 rig model
-      teeth expression view_script render
-      render_egl render_gl gl_targets)
+  set(SABIOM_FUZZ_SOURCES core/error core/mesh io/mesh_io io/face_io tissue/face io/mediapipe
+      io/protobuf render/image io/export_pc2 rig/rig physics/model tissue/teeth rig/expression
+      render/view_script render/render render/render_egl render/render_gl render/gl_targets)
   list(TRANSFORM SABIOM_FUZZ_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/src/)
   list(TRANSFORM SABIOM_FUZZ_SOURCES APPEND .cpp)
 
@@ -21,7 +21,7 @@ if(SABIOM_FUZZ)
       -fno-omit-frame-pointer)
   add_library(sabiom_fuzz_lib STATIC ${SABIOM_FUZZ_SOURCES})
   target_include_directories(sabiom_fuzz_lib PUBLIC ${PROJECT_SOURCE_DIR}/include
-    PRIVATE ${PNG_INCLUDE_DIRS} ${EPOXY_INCLUDE_DIR})
+    PRIVATE ${PROJECT_SOURCE_DIR}/src ${PNG_INCLUDE_DIRS} ${EPOXY_INCLUDE_DIR})
   target_compile_options(sabiom_fuzz_lib PRIVATE ${SABIOM_WARNINGS} -fno-math-errno
     -fno-trapping-math PUBLIC ${SABIOM_FUZZ_FLAGS} -fsanitize=fuzzer-no-link)
   target_compile_definitions(sabiom_fuzz_lib PRIVATE SABIOM_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/sabiom"
@@ -31,8 +31,8 @@ if(SABIOM_FUZZ)
   target_link_options(sabiom_fuzz_lib PUBLIC ${SABIOM_FUZZ_FLAGS})
   set(SABIOM_FUZZ_LINK sabiom_fuzz_lib)
   # Photographs: photo.cpp and dlib (its image loaders), for that target alone.
-  set(SABIOM_FUZZ_EXTRA_fuzz_photo ${PROJECT_SOURCE_DIR}/src/photo.cpp)
-  set(SABIOM_FUZZ_EXTRA_make_seeds ${PROJECT_SOURCE_DIR}/src/export_gltf.cpp)
+  set(SABIOM_FUZZ_EXTRA_fuzz_photo ${PROJECT_SOURCE_DIR}/src/analysis/photo.cpp)
+  set(SABIOM_FUZZ_EXTRA_make_seeds ${PROJECT_SOURCE_DIR}/src/io/export_gltf.cpp)
 else()
   # With the library (SABIOM_FUZZ_TARGETS): the sanitizer build's own library, whose readers
   # carry the coverage (top-level CMakeLists.txt).

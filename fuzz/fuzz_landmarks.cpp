@@ -2,8 +2,8 @@
 // Any exception other than sabiom::Error, and every sanitizer report, is a finding.
 #include <cstddef>
 #include <cstdint>
-#include <sabiom/error.hpp>
-#include <sabiom/mesh_io.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/io/mesh_io.hpp>
 #include <string>
 
 #include "fuzz_util.hpp"

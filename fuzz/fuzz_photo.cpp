@@ -3,8 +3,8 @@
 // Any exception other than sabiom::Error, and every sanitizer report, is a finding.
 #include <cstddef>
 #include <cstdint>
-#include <sabiom/error.hpp>
-#include <sabiom/photo.hpp>
+#include <sabiom/analysis/photo.hpp>
+#include <sabiom/core/error.hpp>
 #include <string>
 
 #include "fuzz_util.hpp"

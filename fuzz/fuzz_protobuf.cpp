@@ -3,8 +3,8 @@
 // Any exception other than sabiom::Error, and every sanitizer report, is a finding.
 #include <cstddef>
 #include <cstdint>
-#include <sabiom/error.hpp>
-#include <sabiom/mediapipe.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/io/mediapipe.hpp>
 #include <span>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

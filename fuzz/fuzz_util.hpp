@@ -7,8 +7,9 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
-#include <sabiom/error.hpp>
-#include <sabiom/face.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/io/face_io.hpp>
+#include <sabiom/tissue/face.hpp>
 #include <stdexcept>
 #include <string>
 

@@ -2,8 +2,8 @@
 // Any exception other than sabiom::Error, and every sanitizer report, is a finding.
 #include <cstddef>
 #include <cstdint>
-#include <sabiom/error.hpp>
-#include <sabiom/view_script.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/render/view_script.hpp>
 #include <string>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

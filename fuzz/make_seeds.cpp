@@ -4,12 +4,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sabiom/error.hpp>
-#include <sabiom/export.hpp>
-#include <sabiom/face.hpp>
-#include <sabiom/image.hpp>
-#include <sabiom/mediapipe.hpp>
-#include <sabiom/mesh_io.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/io/export.hpp>
+#include <sabiom/io/face_io.hpp>
+#include <sabiom/io/mediapipe.hpp>
+#include <sabiom/io/mesh_io.hpp>
+#include <sabiom/render/image.hpp>
+#include <sabiom/tissue/face.hpp>
 #include <string>
 
 namespace fs = std::filesystem;

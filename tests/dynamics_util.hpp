@@ -1,11 +1,13 @@
 // Shared fixtures for the dynamics tests.
 #pragma once
 
+#include <map>
 #include <memory>
-#include <sabiom/face.hpp>
-#include <sabiom/model.hpp>
-#include <sabiom/rig.hpp>
-#include <sabiom/tissue.hpp>
+#include <sabiom/io/face_io.hpp>
+#include <sabiom/physics/model.hpp>
+#include <sabiom/rig/rig.hpp>
+#include <sabiom/tissue/face.hpp>
+#include <sabiom/tissue/tissue.hpp>
 
 namespace sabiom::test {
 
@@ -33,6 +35,21 @@ inline FaceRig face_rig(int level, const DynamicsOptions& options = {}) {
   f.rig = default_rig(*f.tissue);
   f.model = std::make_shared<Model>(f.tissue, f.rig.loads(), options, f.rig.teeth);
   return f;
+}
+
+// The default face at `level` with the default rig for static apex poses: tolerance 1e-4 N, at
+// most 40 Newton iterations (with the lip tie, 30 leave a muscle's apex at ~0.5 N); cached.
+inline const FaceRig& static_face_rig(int level) {
+  static std::map<int, FaceRig> cache;
+  auto it = cache.find(level);
+  if (it == cache.end()) {
+    DynamicsOptions o;
+    o.integrator = Integrator::Static;
+    o.newton_tolerance_n = 1e-4;
+    o.newton_max_iterations = 40;
+    it = cache.emplace(level, face_rig(level, o)).first;
+  }
+  return it->second;
 }
 
 // A muscle on the skin vertices within `radius` of `vertex`, pulling toward the bone below the

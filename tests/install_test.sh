@@ -11,7 +11,7 @@ rm -rf "$WORK"
 mkdir -p "$WORK"
 PREFIX="$WORK/prefix"
 cmake --install "$BUILD" --prefix "$PREFIX" >"$WORK/install.log"
-for f in include/sabiom/simulator.hpp share/sabiom/rig/default.json \
+for f in include/sabiom/physics/simulator.hpp share/sabiom/rig/default.json \
   share/sabiom/expressions/joy.json lib/cmake/sabiom/sabiomConfig.cmake; do
   [ -f "$PREFIX/$f" ] || { echo "install_test: $PREFIX/$f was not installed" >&2; exit 1; }
 done

@@ -2,7 +2,7 @@
 #pragma once
 
 #include <memory>
-#include <sabiom/tissue.hpp>
+#include <sabiom/tissue/tissue.hpp>
 
 namespace sabiom::test {
 

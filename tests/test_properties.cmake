@@ -4,7 +4,7 @@
 # alone; a clean build has no Testing/Temporary/CTestCostData.txt to learn the order from. The
 # costs are seconds on the CI machine (docs/BENCHMARKS.md, CI), Release and under the sanitizers.
 # LABELS: `slow` for the tests that take 5 s or more in either build, `fast` for the others
-# (`ctest -L fast` for the edit-test loop). A name below that no test has any more is ignored.
+# (`ctest -L fast` for the edit-test loop), and the module of the test's program. A name below that no test has any more is ignored.
 
 # name, Release seconds, sanitizer seconds
 set(_sabiom_costs
@@ -81,12 +81,15 @@ foreach(_i RANGE 0 ${_sabiom_last} 3)
   endif()
   set_tests_properties("${_name}" PROPERTIES COST ${_cost})
 endforeach()
-# sabiom_tests_TESTS: every discovered test (gtest_discover_tests' TEST_LIST).
-foreach(_name IN LISTS sabiom_tests_TESTS)
-  list(FIND _sabiom_slow "${_name}" _k)
-  if(_k GREATER -1)
-    set_tests_properties("${_name}" PROPERTIES LABELS slow)
-  else()
-    set_tests_properties("${_name}" PROPERTIES LABELS fast)
-  endif()
+# sabiom_tests_<module>_list: the tests discovered in each module's test program
+# (gtest_discover_tests' TEST_LIST), labelled with the module.
+foreach(_module tissue physics rig io render analysis apps)
+  foreach(_name IN LISTS sabiom_tests_${_module}_list)
+    list(FIND _sabiom_slow "${_name}" _k)
+    if(_k GREATER -1)
+      set_tests_properties("${_name}" PROPERTIES LABELS "slow;${_module}")
+    else()
+      set_tests_properties("${_name}" PROPERTIES LABELS "fast;${_module}")
+    endif()
+  endforeach()
 endforeach()

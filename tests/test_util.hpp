@@ -11,9 +11,10 @@
 #include <functional>
 #include <initializer_list>
 #include <iterator>
-#include <sabiom/error.hpp>
-#include <sabiom/face.hpp>
-#include <sabiom/mediapipe.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/io/face_io.hpp>
+#include <sabiom/io/mediapipe.hpp>
+#include <sabiom/tissue/face.hpp>
 #include <string>
 #include <vector>
 

@@ -2,7 +2,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
-#include <sabiom/error.hpp>
+#include <sabiom/core/error.hpp>
 #include <sstream>
 
 #include "commands.hpp"

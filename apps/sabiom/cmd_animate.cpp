@@ -7,11 +7,11 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <sabiom/error.hpp>
-#include <sabiom/image.hpp>
-#include <sabiom/playback.hpp>
-#include <sabiom/render.hpp>
-#include <sabiom/video.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/render/image.hpp>
+#include <sabiom/render/render.hpp>
+#include <sabiom/render/video.hpp>
+#include <sabiom/rig/playback.hpp>
 #include <string>
 #include <vector>
 

@@ -4,9 +4,10 @@
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
-#include <sabiom/error.hpp>
-#include <sabiom/face.hpp>
-#include <sabiom/mesh_io.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/io/face_io.hpp>
+#include <sabiom/io/mesh_io.hpp>
+#include <sabiom/tissue/face.hpp>
 
 #include "commands.hpp"
 

@@ -10,8 +10,8 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <sabiom/error.hpp>
-#include <sabiom/plot.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/render/plot.hpp>
 #include <sstream>
 #include <string>
 #include <vector>

@@ -9,13 +9,13 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <numbers>
-#include <sabiom/error.hpp>
-#include <sabiom/expression.hpp>
-#include <sabiom/measures.hpp>
-#include <sabiom/mesh_io.hpp>
-#include <sabiom/playback.hpp>
-#include <sabiom/rig.hpp>
-#include <sabiom/simulator.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/io/mesh_io.hpp>
+#include <sabiom/physics/simulator.hpp>
+#include <sabiom/rig/expression.hpp>
+#include <sabiom/rig/measures.hpp>
+#include <sabiom/rig/playback.hpp>
+#include <sabiom/rig/rig.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -436,6 +436,7 @@ int run_simulate(const SimulateArgs& a) {
                        {"back_substitutions", p.back_substitutions},
                        {"double_fallbacks", p.double_fallbacks},
                        {"tangent_redos", p.tangent_redos},
+                       {"contact_vectors_dropped", p.contact_vectors_dropped},
                        {"stages", stages}};
     write_json((fs::path(a.out) / "profile.json").string(), prof);
     std::printf(

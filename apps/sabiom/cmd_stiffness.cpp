@@ -2,8 +2,8 @@
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
-#include <sabiom/error.hpp>
-#include <sabiom/stiffness.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/rig/stiffness.hpp>
 #include <sstream>
 
 #include "commands.hpp"

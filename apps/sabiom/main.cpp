@@ -2,8 +2,8 @@
 #include <cstdio>
 #include <exception>
 #include <iostream>
-#include <sabiom/error.hpp>
-#include <sabiom/version.hpp>
+#include <sabiom/core/error.hpp>
+#include <sabiom/core/version.hpp>
 #include <string>
 
 #include "commands.hpp"

@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <sabiom/error.hpp>
+#include <sabiom/core/error.hpp>
 #include <string>
 
 namespace sabiom::cli {

@@ -6,9 +6,9 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cstdint>
-#include <sabiom/gl_targets.hpp>
-#include <sabiom/image.hpp>
-#include <sabiom/render.hpp>
+#include <sabiom/render/gl_targets.hpp>
+#include <sabiom/render/image.hpp>
+#include <sabiom/render/render.hpp>
 #include <string>
 #include <vector>
 

@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <sabiom/playback.hpp>
+#include <sabiom/rig/playback.hpp>
 
 namespace sabiom::cli {
 

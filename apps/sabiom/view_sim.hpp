@@ -11,10 +11,10 @@
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <sabiom/expression.hpp>
-#include <sabiom/model.hpp>
-#include <sabiom/rig.hpp>
-#include <sabiom/simulator.hpp>
+#include <sabiom/physics/model.hpp>
+#include <sabiom/physics/simulator.hpp>
+#include <sabiom/rig/expression.hpp>
+#include <sabiom/rig/rig.hpp>
 #include <string>
 #include <thread>
 #include <vector>

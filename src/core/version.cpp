@@ -1,0 +1,7 @@
+#include <sabiom/core/version.hpp>
+
+namespace sabiom {
+
+const char* version() { return SABIOM_VERSION; }
+
+}  // namespace sabiom

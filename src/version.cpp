@@ -1,7 +1,0 @@
-#include <sabiom/version.hpp>
-
-namespace sabiom {
-
-const char* version() { return SABIOM_VERSION; }
-
-}  // namespace sabiom
