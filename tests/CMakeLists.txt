@@ -9,7 +9,9 @@ set(SABIOM_TEST_MODULES tissue physics rig io render analysis apps)
 add_library(sabiom_test_settings INTERFACE)
 target_link_libraries(sabiom_test_settings INTERFACE sabiom nlohmann_json::nlohmann_json
   GTest::gtest GTest::gtest_main OpenMP::OpenMP_CXX sabiom_cholmod)
-target_compile_options(sabiom_test_settings INTERFACE ${SABIOM_WARNINGS})
+# -O1: a test's own code is glue around the library (built at the build type's level), and
+# compiles in three quarters of -O3's time.
+target_compile_options(sabiom_test_settings INTERFACE ${SABIOM_WARNINGS} -O1)
 # tests/ for the shared fixtures; src/ for the internal headers (physics/supernodal_solve.hpp,
 # io/tinygltf.hpp) and CHOLMOD, for the tests of the library's internals.
 target_include_directories(sabiom_test_settings INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}
@@ -42,7 +44,10 @@ foreach(module IN LISTS SABIOM_TEST_MODULES)
   add_executable(${target} ${sources})
   target_link_libraries(${target} PRIVATE sabiom_test_settings)
   target_precompile_headers(${target} REUSE_FROM sabiom_test_pch)
-  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+  # One translation unit per program: its files share GoogleTest's, Eigen's and JSON's template
+  # instances, compiled once.
+  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE OFF UNITY_BUILD ON
+    UNITY_BUILD_BATCH_SIZE 0)
   # The tests run the command line: linking them waits for it, compiling them does not
   # (add_dependencies would hold every test object back until the CLI is linked).
   set_property(TARGET ${target} APPEND PROPERTY LINK_DEPENDS $<TARGET_FILE:sabiom_cli>)

@@ -649,7 +649,7 @@ void add_tissue_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
 double potential_energy(const Model& m, const Eigen::VectorXd& x) {
   Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
   double e = 0;
-  ForceOutput out{&f, &e, nullptr, false};
+  ForceOutput out{.force = &f, .energy = &e};
   add_tissue_forces(m, x, out);
   add_lip_contact_forces(m, x, out);
   add_skull_contact_forces(m, x, out);

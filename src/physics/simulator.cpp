@@ -159,13 +159,13 @@ class CholmodCall {
 // are kept: beyond it those unused longest (then the lowest index) are dropped after a step, so
 // that memory stays bounded under motion that presses ever new nodes onto the bone.
 struct ContactVectors {
-  std::vector<Eigen::VectorXf> lip_z;     // per lip pair (3 nf), or empty
-  std::vector<Eigen::VectorXf> skull_z;   // per node (3 nf), or empty
-  std::vector<Vec3> skull_z_normal;       // per node: the normal its skull_z was made for
-  std::vector<std::int64_t> lip_used;     // per lip pair: the step it was last used in
-  std::vector<std::int64_t> skull_used;   // per node: the step it was last used in
-  std::int64_t kept = 0;                  // vectors held
-  std::int64_t capacity = 0;              // vectors held at most after a step
+  std::vector<Eigen::VectorXf> lip_z;    // per lip pair (3 nf), or empty
+  std::vector<Eigen::VectorXf> skull_z;  // per node (3 nf), or empty
+  std::vector<Vec3> skull_z_normal;      // per node: the normal its skull_z was made for
+  std::vector<std::int64_t> lip_used;    // per lip pair: the step it was last used in
+  std::vector<std::int64_t> skull_used;  // per node: the step it was last used in
+  std::int64_t kept = 0;                 // vectors held
+  std::int64_t capacity = 0;             // vectors held at most after a step
 
   // Empties the cache for a new factor of 3 nf dofs with room for `bytes`.
   void reset(std::size_t lip_pairs, int nodes, int nf, double bytes) {
@@ -240,7 +240,7 @@ void forces(const SolveContext& c, const Eigen::VectorXd& x, const std::vector<d
             Eigen::VectorXd& f, Triplets* jac) {
   Timer t(c.prof.forces_s);
   f.setZero(x.size());
-  ForceOutput out{&f, nullptr, jac, true};
+  ForceOutput out{.force = &f, .jacobian = jac, .definite = true};
   add_tissue_forces(c.m, x, out);
   add_muscle_forces(c.m, x, F, out);
   add_lip_contact_forces(c.m, x, out);
@@ -406,7 +406,7 @@ StepStats Simulator::step(State& state, const Controls& controls) {
     forces(c, x, F, f, nullptr);
     {
       Timer tm(profile_.forces_s);
-      ForceOutput out{&f, nullptr, nullptr, false};
+      ForceOutput out{.force = &f};
       add_damping_forces(m, x, v, out);
     }
     {
@@ -524,7 +524,7 @@ void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<dou
     Timer tm(profile_.forces_s);
     kx.set_zero();
     Eigen::VectorXd ftmp = Eigen::VectorXd::Zero(3 * N);
-    ForceOutput out{&ftmp, nullptr, nullptr, true, constant, &kx};
+    ForceOutput out{.force = &ftmp, .definite = true, .isotropic = constant, .blocks = &kx};
     const Eigen::VectorXd x = constant ? rest_state(m).x : x_at;
     add_tissue_forces(m, x, out);
     if (!constant) {  // not in the constant matrix (contact: a low-rank update, below)
@@ -536,7 +536,7 @@ void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<dou
       BlockJacobian& kv = *impl_->jv;
       kv.set_zero();
       Eigen::VectorXd fd = Eigen::VectorXd::Zero(3 * N);
-      ForceOutput dout{&fd, nullptr, nullptr, true, false, &kv};
+      ForceOutput dout{.force = &fd, .definite = true, .blocks = &kv};
       add_damping_forces(m, x, Eigen::VectorXd::Zero(3 * N), dout);
       for (int i = 0; i < N; ++i) {  // keep only the stiffness-proportional part
         const double g = alpha * t.mass[i];
@@ -609,7 +609,7 @@ class Merit {
     {
       Timer tm(prof.forces_s);
       f_.setZero(3 * N);
-      ForceOutput out{&f_, &e, nullptr, false};
+      ForceOutput out{.force = &f_, .energy = &e};
       add_tissue_forces(m, x, out);
       add_muscle_forces(m, x, F_, out);
       add_lip_contact_forces(m, x, out);
@@ -628,7 +628,7 @@ class Merit {
   void add_inertia(const Eigen::VectorXd& x, double& e) {
     const auto& [m, o, t, N, nf, alpha, beta, constant, mass_diag, prof] = c_;
     const Eigen::VectorXd vnew = (x - state_.x) / h_;
-    ForceOutput damp{&f_, nullptr, nullptr, false};
+    ForceOutput damp{.force = &f_};
     add_damping_forces(m, x, vnew, damp);
     for (int i = 0; i < N; ++i) {
       if (t.fixed[i]) continue;
@@ -736,32 +736,39 @@ class ContactCorrection {
       for (int q = 0; q < na; ++q) S(p, q) = udot(active[p], *active[q].z);
       S(p, p) += active[p].inv_k;
     }
-    const Eigen::VectorXd coef = S.ldlt().solve(w);
+    // Factorised in place: S can be large (one row per contact) and is not needed after.
+    const Eigen::LDLT<Eigen::Ref<Eigen::MatrixXd>> ldlt(S);
+    const Eigen::VectorXd coef = ldlt.solve(w);
     for (int p = 0; p < na; ++p) yv -= coef[p] * active[p].z->cast<double>();
   }
 
   // The vectors of the constraints new since the factorisation, solved together: one pass over
-  // the factor for all of them.
+  // the factor per batch of them.
   void make_vectors(const std::vector<Active>& active) {
-    std::vector<Eigen::VectorXf*> fresh_z;
+    std::vector<const Active*> fresh;  // the first constraint of each vector to make
     for (const Active& c : active)
-      if (c.z->size() == 0 && std::find(fresh_z.begin(), fresh_z.end(), c.z) == fresh_z.end())
-        fresh_z.push_back(c.z);
-    if (fresh_z.empty()) return;
-    Eigen::MatrixXd U = Eigen::MatrixXd::Zero(3 * c_.nf, static_cast<int>(fresh_z.size()));
-    for (const Active& c : active) {
-      const auto at = std::find(fresh_z.begin(), fresh_z.end(), c.z);
-      if (at == fresh_z.end()) continue;
-      const int col = static_cast<int>(at - fresh_z.begin());
-      if (c.a >= 0) U.block<3, 1>(3 * c.a, col) = c.n;
-      if (c.b >= 0) U.block<3, 1>(3 * c.b, col) = -c.n;
+      if (c.z->size() == 0 &&
+          std::none_of(fresh.begin(), fresh.end(), [&](const Active* f) { return f->z == c.z; }))
+        fresh.push_back(&c);
+    // In batches of at most kBatch columns: the solve's work buffers grow to the widest batch
+    // and stay, and each column's arithmetic is the same in any batch.
+    constexpr std::size_t kBatch = 32;
+    for (std::size_t first = 0; first < fresh.size(); first += kBatch) {
+      const std::size_t count = std::min(kBatch, fresh.size() - first);
+      Eigen::MatrixXd U = Eigen::MatrixXd::Zero(3 * c_.nf, static_cast<int>(count));
+      for (std::size_t k = 0; k < count; ++k) {
+        const Active& c = *fresh[first + k];
+        const int col = static_cast<int>(k);
+        if (c.a >= 0) U.block<3, 1>(3 * c.a, col) = c.n;
+        if (c.b >= 0) U.block<3, 1>(3 * c.b, col) = -c.n;
+      }
+      Eigen::MatrixXd Z;
+      factor_.solve(U, Z, threads_);
+      for (std::size_t k = 0; k < count; ++k)
+        *fresh[first + k]->z = Z.col(static_cast<int>(k)).cast<float>();
     }
-    Eigen::MatrixXd Z;
-    factor_.solve(U, Z, threads_);
-    for (std::size_t k = 0; k < fresh_z.size(); ++k)
-      *fresh_z[k] = Z.col(static_cast<int>(k)).cast<float>();
-    v_.kept += static_cast<std::int64_t>(fresh_z.size());
-    c_.prof.back_substitutions += static_cast<std::int64_t>(fresh_z.size());
+    v_.kept += static_cast<std::int64_t>(fresh.size());
+    c_.prof.back_substitutions += static_cast<std::int64_t>(fresh.size());
   }
 
   const SolveContext& c_;

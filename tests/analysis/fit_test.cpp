@@ -37,7 +37,7 @@ using test::contains;
 using test::run_command;
 using test::shell_quote;
 
-const char* kAstronaut = "/usr/lib/python3/dist-packages/skimage/data/astronaut.png";
+using test::kAstronaut;
 
 TEST(BoundedLeastSquares, MatchesTheBoxConstrainedSolution) {
   // r = A x - b with the unconstrained minimum at (1.5, -0.5, 0.3): the box [0, 1] clips the

@@ -21,7 +21,7 @@
 namespace sabiom {
 namespace {
 
-std::shared_ptr<const Tissue> level0() {
+std::shared_ptr<const Tissue> level0_tissue() {
   static std::shared_ptr<const Tissue> t = [] {
     TissueOptions o;
     o.subdivision_level = 0;
@@ -36,7 +36,7 @@ Eigen::VectorXd rest_pose(const Tissue& t) { return rest_positions(t); }
 // where the mapped MediaPipe landmarks project. Writes the picture of docs/PHOTOS.md (mapped
 // landmarks blue, dlib's points green).
 TEST(MouthShape, DlibOnTheRenderedFaceAgreesWithTheMapping) {
-  const Tissue& t = *level0();
+  const Tissue& t = *level0_tissue();
   const Eigen::VectorXd x = rest_pose(t);
   const Image render = render_frontal(t, x);
   const PhotoFace f = detect_face(render, "rest render");
@@ -86,7 +86,7 @@ TEST(MouthShape, DlibOnTheRenderedFaceAgreesWithTheMapping) {
 
 // The measures do not change when the photograph is moved, turned in the image plane or scaled.
 TEST(MouthShape, MeasuresIgnoreThePhotographsPose) {
-  const Tissue& t = *level0();
+  const Tissue& t = *level0_tissue();
   const MouthShape rest = mouth_shape(t, rest_pose(t));
   MouthShape expr = rest;
   expr.points[mouth::kCornerLeft] += Vec2(0.05, 0.04);
@@ -138,7 +138,7 @@ TEST(MouthShape, MeasuresIgnoreThePhotographsPose) {
 // A muscle on the simulated face: the left zygomaticus major moves the left corner up and out
 // and widens the mouth, the measures in ed and mm agree with each other.
 TEST(MouthShape, SimulatedZygomaticusRaisesTheLeftCorner) {
-  auto t = level0();
+  auto t = level0_tissue();
   const Rig rig = default_rig(*t);
   std::vector<double> act(rig.muscles.size(), 0.0);
   act[rig.find("zygomaticus_major.L")] = 1.0;

@@ -20,7 +20,7 @@ namespace fs = std::filesystem;
 using test::contains;
 using test::expect_error;
 
-const char* kAstronaut = "/usr/lib/python3/dist-packages/skimage/data/astronaut.png";
+using test::kAstronaut;
 
 // The photograph, once per process.
 const Image& astronaut() {

@@ -224,8 +224,9 @@ TEST(InputLimits, RigNestedBeyondTheDepthLimitIsRefused) {
 
 TEST(InputLimits, JsonDepthLimitSkipsStrings) {
   // Brackets inside strings (and escaped quotes) are text, not nesting.
-  const std::string text =
-      R"({"activations": {"a": 0.5}, "notes": ")" + std::string(100, '[') + R"(\"{{{"})";
+  std::string text = R"({"activations": {"a": 0.5}, "notes": ")";
+  text.append(100, '[');
+  text += R"(\"{{{"})";
   EXPECT_NO_THROW((void)parse_expression(text, "strings.json"));
 }
 

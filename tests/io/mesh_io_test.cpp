@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "test_util.hpp"
+
 namespace sabiom {
 namespace {
 
@@ -36,16 +38,7 @@ std::string read_bytes(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-// Runs `f`, expects a sabiom::Error and returns its message.
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected sabiom::Error";
-  return "";
-}
+using test::error_of;
 
 // Expects loading `path` to fail with a message naming the file and containing `needle`.
 void expect_load_error(const std::string& path, const std::string& needle) {

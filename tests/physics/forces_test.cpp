@@ -20,7 +20,7 @@ void check_jacobian(const Model& m, const Eigen::VectorXd& x, const ForceFn& fn,
   const int n = static_cast<int>(x.size());
   Triplets trip;
   Eigen::VectorXd f0 = Eigen::VectorXd::Zero(n);
-  fn(m, x, ForceOutput{&f0, nullptr, &trip, false});
+  fn(m, x, ForceOutput{.force = &f0, .jacobian = &trip});
   Eigen::SparseMatrix<double> J(n, n);
   J.setFromTriplets(trip.begin(), trip.end());
   // (columns are read from the sparse matrix)
@@ -37,8 +37,8 @@ void check_jacobian(const Model& m, const Eigen::VectorXd& x, const ForceFn& fn,
     xp[k] += eps;
     xm[k] -= eps;
     Eigen::VectorXd fp = Eigen::VectorXd::Zero(n), fm = Eigen::VectorXd::Zero(n);
-    fn(m, xp, ForceOutput{&fp, nullptr, nullptr, false});
-    fn(m, xm, ForceOutput{&fm, nullptr, nullptr, false});
+    fn(m, xp, ForceOutput{.force = &fp});
+    fn(m, xm, ForceOutput{.force = &fm});
     const Eigen::VectorXd fd = (fp - fm) / (2 * eps);
     max_err = std::max(max_err, (fd - Eigen::VectorXd(J.col(k))).lpNorm<Eigen::Infinity>());
     max_ref = std::max(max_ref, fd.lpNorm<Eigen::Infinity>());
@@ -51,7 +51,7 @@ void check_jacobian(const Model& m, const Eigen::VectorXd& x, const ForceFn& fn,
 double energy_of(const Model& m, const Eigen::VectorXd& x, const ForceFn& fn) {
   Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
   double e = 0;
-  fn(m, x, ForceOutput{&f, &e, nullptr, false});
+  fn(m, x, ForceOutput{.force = &f, .energy = &e});
   return e;
 }
 
@@ -274,7 +274,7 @@ TEST_F(ForcesTest, MuscleJacobianTowardAnAxisAndAlongFibres) {
   auto energy = [&](const Eigen::VectorXd& xx) {
     Eigen::VectorXd f = Eigen::VectorXd::Zero(xx.size());
     double e = 0;
-    add_muscle_forces(*m, xx, F, ForceOutput{&f, &e, nullptr, false});
+    add_muscle_forces(*m, xx, F, ForceOutput{.force = &f, .energy = &e});
     return std::make_pair(e, f);
   };
   Eigen::VectorXd dir = Eigen::VectorXd::Zero(x.size());
@@ -290,7 +290,7 @@ TEST_F(ForcesTest, MuscleJacobianTowardAnAxisAndAlongFibres) {
   EXPECT_NEAR(dE, -work, 1e-5 * std::abs(work));
   // The fibres' forces are internal: they sum to zero.
   Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
-  add_muscle_forces(*m, x, {0.0, F[1]}, ForceOutput{&f, nullptr, nullptr, false});
+  add_muscle_forces(*m, x, {0.0, F[1]}, ForceOutput{.force = &f});
   Vec3 total = Vec3::Zero();
   for (int i = 0; i < m->num_nodes(); ++i) total += f.segment<3>(3 * i);
   EXPECT_LT(total.norm(), 1e-12 * f.lpNorm<Eigen::Infinity>() * m->num_nodes());
@@ -298,7 +298,7 @@ TEST_F(ForcesTest, MuscleJacobianTowardAnAxisAndAlongFibres) {
   // The axis form pulls across the axis plus the protrusion share along it.
   const MuscleLoad& a = m->muscles()[0];
   f.setZero();
-  add_muscle_forces(*m, x, {1.0, 0.0}, ForceOutput{&f, nullptr, nullptr, false});
+  add_muscle_forces(*m, x, {1.0, 0.0}, ForceOutput{.force = &f});
   double along = 0, weight = 0;
   for (std::size_t q = 0; q < a.nodes.size(); ++q) {
     along += f.segment<3>(3 * a.nodes[q]).dot(a.axis);
@@ -334,7 +334,7 @@ TEST_F(ForcesTest, FibreTensionFollowsTheForceLengthCurve) {
   };
   auto force_of = [&](const Eigen::VectorXd& x, double* e = nullptr, Triplets* j = nullptr) {
     Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
-    add_muscle_forces(*m, x, F, ForceOutput{&f, e, j, false});
+    add_muscle_forces(*m, x, F, ForceOutput{.force = &f, .energy = e, .jacobian = j});
     return f;
   };
   // The first segment's end node 61 (skin) pulls only along its one segment: |f| = T f(s).
@@ -381,7 +381,7 @@ TEST_F(ForcesTest, FibreTensionFollowsTheForceLengthCurve) {
   off.fibre_active_range = 0;
   auto m0 = std::make_shared<Model>(tissue_, mus, off);
   Eigen::VectorXd f = Eigen::VectorXd::Zero(rest.size());
-  add_muscle_forces(*m0, shrunk(0.3), F, ForceOutput{&f, nullptr, nullptr, false});
+  add_muscle_forces(*m0, shrunk(0.3), F, ForceOutput{.force = &f});
   EXPECT_NEAR(f.segment<3>(3 * end).norm(), T, 1e-12 * T);
   off.fibre_active_range = 1.0;
   EXPECT_THROW(Model(tissue_, mus, off), Error);
@@ -425,7 +425,7 @@ TEST_F(ForcesTest, GradientFormIsTheEnergyGradient) {
   const Eigen::VectorXd x = deformed(*m, 3e-4);
   Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
   double e = 0;
-  ForceOutput out{&f, &e, nullptr, false};
+  ForceOutput out{.force = &f, .energy = &e};
   add_tissue_forces(*m, x, out);
   add_lip_contact_forces(*m, x, out);
   std::mt19937 rng(11);
@@ -453,7 +453,7 @@ TEST_F(ForcesTest, BlockJacobianHoldsTheSameMatrixAsTheTriplets) {
     Triplets trip;
     BlockJacobian blocks(*m);
     Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
-    ForceOutput out{&f, nullptr, &trip, definite, false, &blocks};
+    ForceOutput out{.force = &f, .jacobian = &trip, .definite = definite, .blocks = &blocks};
     add_spring_forces(*m, x, out);
     add_volume_forces(*m, x, out);
     add_restoration_forces(*m, x, out);
@@ -497,7 +497,8 @@ TEST(ForcesVolume, ForceOnlyPathAgreesWithTheJacobianPathAndAcrossThreads) {
     Eigen::VectorXd f = Eigen::VectorXd::Zero(x.size());
     Triplets trip;
     e = 0;
-    add_volume_forces(m, x, ForceOutput{&f, &e, jacobian ? &trip : nullptr, false});
+    add_volume_forces(
+        m, x, ForceOutput{.force = &f, .energy = &e, .jacobian = jacobian ? &trip : nullptr});
     return f;
   };
   double e1 = 0, e2 = 0, ej = 0;

@@ -265,7 +265,7 @@ TEST(Jaw, MuscleOriginsOnTheMandibleMoveWithTheJaw) {
     std::vector<double> f(o.rig.muscles.size(), 0.0);
     f[k] = 1.0;
     Eigen::VectorXd out = Eigen::VectorXd::Zero(x.size());
-    add_muscle_forces(m, x, f, ForceOutput{&out});
+    add_muscle_forces(m, x, f, ForceOutput{.force = &out});
     return out;
   };
   const Eigen::VectorXd rest = rest_state(m).x;

@@ -114,7 +114,7 @@ std::string under_xvfb(const std::string& args) {
 
 constexpr int kWidth = 800, kHeight = 600, kPanel = 320;
 
-bool skin_like(Rgba p) { return p.r > 140 && p.r > p.g + 15 && p.g > p.b && p.r - p.b > 40; }
+bool skin_coloured(Rgba p) { return p.r > 140 && p.r > p.g + 15 && p.g > p.b && p.r - p.b > 40; }
 
 // Pixels of `a` and `b` (same size) in the box that differ by more than 24 in some channel.
 int changed_pixels(const Image& a, const Image& b, int cx, int cy, int half) {
@@ -189,10 +189,10 @@ TEST(ViewCli, ScriptedJoySessionShowsThePanelAndMovesTheMouthCorners) {
   // The face: skin-coloured pixels on the cheeks and forehead, light background in the corner.
   for (int v : {50, 280, 151, 9}) {
     const auto [x, y] = at(tissue->rest[v]);
-    EXPECT_TRUE(skin_like(b.at(x, y))) << "landmark " << v << " at (" << x << ", " << y << ")";
-    EXPECT_TRUE(skin_like(a.at(x, y))) << "landmark " << v << " (neutral)";
+    EXPECT_TRUE(skin_coloured(b.at(x, y))) << "landmark " << v << " at (" << x << ", " << y << ")";
+    EXPECT_TRUE(skin_coloured(a.at(x, y))) << "landmark " << v << " (neutral)";
   }
-  EXPECT_FALSE(skin_like(b.at(kWidth - 3, 3)));
+  EXPECT_FALSE(skin_coloured(b.at(kWidth - 3, 3)));
   // Joy moves the mouth corners: their regions differ from the neutral screenshot, the forehead
   // hardly.
   for (int v : {61, 291}) {

@@ -33,10 +33,12 @@ class BlockJacobian {
   std::vector<Mat3> values;
 };
 
+// Where a force term writes; built with designated initializers (ForceOutput{.force = &f}).
 struct ForceOutput {
-  Eigen::VectorXd* force = nullptr;  // required
-  double* energy = nullptr;          // optional
-  Triplets* jacobian = nullptr;      // optional
+  Eigen::VectorXd* force = nullptr;  // (3N) [N], required: the term's forces are added to it
+  double* energy = nullptr;          // [J], optional: the term's energy is added to it
+  Triplets* jacobian = nullptr;      // [N/m], optional: d force / d x
+  // The Jacobian's semi-definite part only (the implicit solver's system matrix).
   bool definite = false;
   // With `isotropic` (implies definite) springs and the lip penalty give c I blocks instead of
   // their tangent: the constant, over-stiff matrix of projective dynamics.

@@ -215,51 +215,62 @@ class Model {
   // The teeth (empty when the model has none or DynamicsOptions::teeth is off).
   [[nodiscard]] const Teeth& teeth() const { return *teeth_; }
 
-  // Derived, per prism and node (read by the force terms).
-  std::vector<double> k1, k2;           // per prism, volume terms (0 when off)
-  std::vector<double> k1_energy;        // per prism, volume_modulus / V0: the stiffness of
-                                        // the energy 0.5 (K/V0) (V-V0)^2 that k1 mimics
-  std::vector<Vec3> prism_rest_offset;  // 6 per prism: rest position minus rest centroid
-  // Per prism, its three tets as corner numbers 0..5 (Prism::tets holds node ids).
+  // The derived arrays, filled once by the constructor and read by the force terms; a model is
+  // shared as `std::shared_ptr<const Model>`, so nothing changes them after. Shapes: N nodes
+  // (num_nodes()), P prisms, F free nodes, L lip pairs (the first S of them the seam's), B
+  // bending stencils, n vertices per surface (Tissue::n), J prescribed jaw nodes.
+
+  // Volume preservation (3); zeros for the layers without it.
+  std::vector<double> k1;         // (P) [N/m^3] force per volume change and area share
+  std::vector<double> k2;         // (P) [N/m] shape term
+  std::vector<double> k1_energy;  // (P) [N/m^5] volume_modulus / V0: the energy 0.5 k (V-V0)^2
+  std::vector<Vec3> prism_rest_offset;  // (6 P) [m] rest position minus the rest centroid
+  // (P) the corners 0..5 of each prism's three tets (Prism::tets holds their node ids)
   std::vector<std::array<std::array<int, 4>, 3>> prism_tet_local;
-  std::vector<double> restoration;  // per node k_h [N/m]
-  std::vector<int> free_index;      // per node: index among free nodes, or -1
-  std::vector<int> free_nodes;      // free node ids
-  // Skull: per node, the bone point and outward normal below it (bone vertex of the same
-  // surface vertex), or for a red-lip node the labial face of its teeth row (teeth_row); false
-  // for nodes with neither beneath (bone nodes, the lips without teeth).
-  std::vector<std::uint8_t> has_skull;
-  std::vector<std::int8_t> teeth_row;   // per node: Teeth::rows index its lip rests on, or -1
-  std::vector<double> skull_stiffness;  // per node, penalty in the implicit solves [N/m]
-  // Lip contact: seam pair nodes and the direction from lower to upper lip.
-  std::vector<std::pair<int, int>> lip_pairs;
-  std::vector<Vec3> lip_normal;
-  std::vector<double> lip_stiffness;      // penalty stiffness per pair [N/m]
-  std::size_t lip_seam_pairs = 0;         // the first lip pairs are the seam's (coincident at rest)
-  std::vector<double> lip_tie_stiffness;  // per seam pair, across the normal [N/m]
-  // Lip bending (CSR over stencils): stencil s has the nodes bend_node[bend_start[s] ..
-  // bend_start[s+1]) with coefficients bend_coef (summing to 0: -1 on the centre), its rest value
-  // bend_rest[s] = sum c x0 and stiffness bend_stiffness[s] [N/m].
-  std::vector<int> bend_start{0}, bend_node;
-  std::vector<double> bend_coef, bend_stiffness;
-  std::vector<Vec3> bend_rest;
-  // Spring incidence (CSR): for node i, the springs touching it; incidence_oriented holds the
-  // same spring k where i is its first end (Spring::i) and ~k (negative) where it is the second.
-  std::vector<int> incidence_start, incidence_spring, incidence_oriented;
-  // The jaw (when a muscle load is the jaw channel; else jaw_channel -1 and the rest empty).
+  // Restoration (5).
+  std::vector<double> restoration;  // (N) [N/m] k_h
+  // Free nodes (those the solver moves).
+  std::vector<int> free_index;  // (N) index among the free nodes, or -1
+  std::vector<int> free_nodes;  // (F) node ids
+  // Skull (4): a node's bone point and outward normal are its surface vertex's bone vertex, or
+  // for a red-lip node the labial face of its teeth row; neither for bone nodes and the lips
+  // without teeth.
+  std::vector<std::uint8_t> has_skull;  // (N) 1: the skull term applies
+  std::vector<std::int8_t> teeth_row;   // (N) the Teeth::rows index its lip rests on, or -1
+  std::vector<double> skull_stiffness;  // (N) [N/m] penalty in the implicit solves
+  // Lip contact: pairs (upper, lower) that may part but not cross.
+  std::vector<std::pair<int, int>> lip_pairs;  // (L) node ids
+  std::vector<Vec3> lip_normal;                // (L) unit, from the lower lip to the upper
+  std::vector<double> lip_stiffness;           // (L) [N/m] penalty
+  std::size_t lip_seam_pairs = 0;              // S: the seam's pairs, coincident at rest
+  std::vector<double> lip_tie_stiffness;       // (S) [N/m] across the normal
+  // Lip bending (CSR): stencil s is sum_k bend_coef[k] x[bend_node[k]] over k in
+  // [bend_start[s], bend_start[s+1]) (coefficients summing to 0, -1 on the centre).
+  std::vector<int> bend_start{0};      // (B + 1)
+  std::vector<int> bend_node;          // (bend_start[B]) node ids
+  std::vector<double> bend_coef;       // (bend_start[B]) [-]
+  std::vector<double> bend_stiffness;  // (B) [N/m]
+  std::vector<Vec3> bend_rest;         // (B) [m] the stencil at the rest positions
+  // Spring incidence (CSR): the springs touching node i are incidence_spring[k] for k in
+  // [incidence_start[i], incidence_start[i+1]); incidence_oriented[k] is that spring's index
+  // where i is its first end (Spring::i) and its complement ~k where it is the second.
+  std::vector<int> incidence_start;     // (N + 1)
+  std::vector<int> incidence_spring;    // (2 springs) spring ids
+  std::vector<int> incidence_oriented;  // (2 springs) k or ~k
+  // The jaw, when a muscle load is the jaw channel (else jaw_channel -1 and the rest empty).
   // Held nodes (Tissue::fixed) of positive jaw weight are prescribed: each step they are placed
   // at the jaw motion of their rest positions (place_jaw). Rest-referenced terms (the bone plane
   // of the skull term (4), the anchors of the restoration (5)) of a vertex ride on its carrier:
   // its own bone vertex when that is held, else (the lip ring's free bone) the nearest held bone
-  // vertex along the skin's edges; a carrier of zero jaw weight is the skull (the rest values as
-  // before). The carrier's rotation comes from its frame, the bone nodes (c, a, b) at x, so the
-  // terms stay functions of the positions alone.
-  int jaw_channel = -1;
-  std::vector<double> jaw_weight;   // per node, for the prescribed ones (else 0)
-  std::vector<int> jaw_prescribed;  // the prescribed node ids
-  std::vector<int> carrier;         // per vertex: the carrier vertex, or -1 (the skull)
-  std::vector<std::array<int, 3>> carrier_frame;  // per vertex: bone nodes (c, a, b)
-  std::vector<Mat3> carrier_rest_frame;           // per vertex: the frame's rest orthonormal basis
+  // vertex along the skin's edges; a carrier of zero jaw weight is the skull. The carrier's
+  // rotation comes from its frame, the bone nodes (c, a, b) at x, so the terms stay functions of
+  // the positions alone.
+  int jaw_channel = -1;                           // the jaw's muscle index, or -1
+  std::vector<double> jaw_weight;                 // (N) [-] for the prescribed nodes, else 0
+  std::vector<int> jaw_prescribed;                // (J) node ids
+  std::vector<int> carrier;                       // (n) the carrier vertex, or -1 (the skull)
+  std::vector<std::array<int, 3>> carrier_frame;  // (n) bone nodes (c, a, b)
+  std::vector<Mat3> carrier_rest_frame;           // (n) the frame's rest orthonormal basis
 
  private:
   void init_jaw();
