@@ -119,8 +119,8 @@ void BM_Step(benchmark::State& st) {
   o.integrator = static_cast<Integrator>(st.range(1));
   const std::vector<MuscleLoad> loads{corner_muscle(*t)};
   if (o.integrator == Integrator::SymplecticEuler || o.integrator == Integrator::RK4) {
-    // The command line's stable step (RK4: twice it): a fixed 2e-5 s blew up at level 0 since
-    // the lip bending term.
+    // The command line's stable step (RK4: twice it), not a fixed one: a stiffer term (the lip
+    // bending) lowers the stable step, and a fixed step beyond it blows up.
     o.time_step_s =
         explicit_time_step(Model(t, loads, o)) * (o.integrator == Integrator::RK4 ? 2.0 : 1.0);
   }

@@ -3,8 +3,8 @@
 # of the kiss (level 1), half a second of joy at level 3, each with one and two threads, through
 # `sabiom simulate --profile`; prints simulate_s and its stages from profile.json.
 #   bench/simulate_figures.sh [SABIOM_BINARY [LEVELS]]   (default build/sabiom, "1 2 3")
-# To compare two builds, run it for each in turn on a quiet machine (this VM drifts by up to
-# +-50 % over an hour). Needs SABIOM_FACE_MESH_DIR (scripts/setup.sh sets it up) and python3.
+# To compare two builds, run it for each in turn on a quiet machine (a shared VM's timings drift
+# from hour to hour). Needs SABIOM_FACE_MESH_DIR (scripts/setup.sh sets it up) and python3.
 set -euo pipefail
 BIN="${1:-build/sabiom}"
 LEVELS="${2:-1 2 3}"
@@ -28,7 +28,7 @@ for level in $LEVELS; do
   duration=1
   [ "$level" -ge 3 ] && duration=0.5
   for threads in 1 2; do
-    # (--threads is new in session 8: an older build runs on its one thread.)
+    # A build without --threads runs on its one thread only.
     flag=(--threads "$threads")
     "$BIN" simulate --help | grep -q -- --threads || { [ "$threads" = 1 ] || continue; flag=(); }
     run "joy L$level ${threads}t" --expression joy --subdivide "$level" --duration "$duration" \

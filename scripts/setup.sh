@@ -146,7 +146,7 @@ case "$MODE" in
     # clang: it compiles the sanitizers' checks far faster than GCC (docs/BENCHMARKS.md, CI), and
     # its libFuzzer (in libclang-rt-14-dev) builds the readers' fuzz targets in the same folder.
     # Line tables only: file:line in the reports at a fraction of full debug information's cost;
-    # -O1 compiles in three quarters of -O2's time and the tests run about as fast.
+    # -O1 compiles faster than -O2 and the tests run about as fast (docs/BENCHMARKS.md, CI).
     build "$BUILD-asan" -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DSABIOM_SANITIZE=ON -DSABIOM_BUILD_BENCH=OFF \
       -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" >"$BUILD-asan.log" 2>&1 &

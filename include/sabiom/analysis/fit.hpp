@@ -125,9 +125,9 @@ struct FitOptions {
   // The full static solves: Newton iterations in chunks of `solve_chunk`, stopped when the
   // residual force is below dynamics.newton_tolerance_n, when a chunk moves no mouth point by
   // more than `settle_ed`, or after dynamics.newton_max_iterations per load step. (With skull
-  // contact the level-1 static Newton can stall at residuals of 0.01-0.4 N while the points no
-  // longer move: docs/PHOTOS.md.) Fewer than 5 per chunk stop too early: the static solve's
-  // damping, which lets a stalled Newton move again, restarts with every chunk.
+  // contact the level-1 static Newton can stall above its tolerance while the points no longer
+  // move: docs/PHOTOS.md, the full solves.) Fewer than 5 per chunk stop too early: the static
+  // solve's damping, which lets a stalled Newton move again, restarts with every chunk.
   int solve_chunk = 5;
   double settle_ed = 1e-4;  // [ed]
   DynamicsOptions dynamics = fit_dynamics();

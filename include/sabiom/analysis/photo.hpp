@@ -59,7 +59,7 @@ struct PhotoOptions {
   // in an image under 1200 px a side), else 0-2 times.
   int upsample = -1;
   // Detections below this confidence of dlib's detector (its threshold is 0) are ignored: weak
-  // false positives (about 0.05 on the test photograph's suit) would count as further faces.
+  // false positives (on the test photograph's suit: docs/PHOTOS.md) would count as further faces.
   double min_score = 0.3;
 };
 

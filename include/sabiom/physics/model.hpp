@@ -176,8 +176,8 @@ struct DynamicsOptions {
   double newton_step_tolerance_m = 1e-7;
   int newton_max_iterations = 100;
   // Per step, with SystemMatrix::Constant: the held pose converges over the steps. The default
-  // keeps joy's landmarks within a fraction of a millimetre of fully converged steps
-  // (docs/BENCHMARKS.md, one step of each integrator).
+  // trades the accuracy of fast motion against fully converged steps for time (docs/BENCHMARKS.md,
+  // one second of motion: the iteration cap).
   int constant_max_iterations = 4;
   // ... and a step that ends with a residual above this [N] is solved again with the tangent
   // matrix (Newton, up to newton_max_iterations; StepStats::tangent_redo): an error left that
