@@ -1,6 +1,6 @@
 // `sabiom export`: the face for animators. Morph targets at the static apex of each expression
 // and of each muscle alone at full activation, weight animations, PC2 point caches of simulated
-// expressions with the neutral OBJ, and per-frame JSON records (sabiom/export.hpp).
+// expressions with the neutral OBJ, and per-frame JSON records (sabiom/io/export.hpp).
 #include <unistd.h>
 
 #include <algorithm>

@@ -1,7 +1,8 @@
 // `sabiom view`: the interactive viewer. A GLFW window with a Dear ImGui panel (muscle sliders,
 // presets, simulation controls, impairments, layers, camera, read-outs, capture) and the face
 // simulated live on its own thread (view_sim.hpp), drawn with sabiom::Renderer from the scenes
-// of make_scene. `--script FILE` replays actions (sabiom/view_script.hpp) for CI under xvfb-run.
+// of make_scene. `--script FILE` replays actions (sabiom/render/view_script.hpp) for CI under
+// xvfb-run.
 #include <epoxy/gl.h>
 #define GLFW_INCLUDE_NONE
 #include <GLFW/glfw3.h>

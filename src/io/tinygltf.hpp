@@ -1,5 +1,5 @@
 // tinygltf (Debian's libtinygltf-dev) with the switches SABiom uses: images are never decoded,
-// so no image library is needed. Header-only: src/mesh_io.cpp defines TINYGLTF_IMPLEMENTATION
+// so no image library is needed. Header-only: src/io/mesh_io.cpp defines TINYGLTF_IMPLEMENTATION
 // before including this, every other user gets the declarations only. Internal (not installed).
 #pragma once
 

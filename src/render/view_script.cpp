@@ -1,4 +1,4 @@
-// The script format of `sabiom view --script FILE` (include/sabiom/view_script.hpp).
+// The script format of `sabiom view --script FILE` (include/sabiom/render/view_script.hpp).
 #include <algorithm>
 #include <array>
 #include <cmath>

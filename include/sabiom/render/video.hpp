@@ -12,7 +12,7 @@
 
 namespace sabiom {
 
-class Image;  // sabiom/image.hpp
+class Image;  // sabiom/render/image.hpp
 
 enum class VideoCodec {
   Auto,   // H.264 (libx264) when libav has it, else MPEG-4 part 2
