@@ -39,9 +39,9 @@ option(SABIOM_FUZZ_TARGETS "Build the readers' fuzz targets with the library (cl
        ${_sabiom_fuzz_targets_default})
 # -march=native: the vector units of the CPU that builds it (AVX2 and FMA instead of x86-64's
 # SSE2; AVX-512 stays off: GCC 12 reports maybe-uninitialized false positives in Eigen's AVX-512
-# reductions, and 512-bit vectors gain nothing; docs/BENCHMARKS.md). Turn it off for binaries that
-# must run on other CPUs. Results stay bit-identical across runs and thread counts on one build,
-# but may differ in the last bits between builds with and without.
+# reductions, and 512-bit vectors gain nothing; docs/BENCHMARKS.md, one second of motion). Turn it
+# off for binaries that must run on other CPUs. Results stay bit-identical across runs and thread
+# counts on one build, but may differ in the last bits between builds with and without.
 option(SABIOM_NATIVE "Optimise for the CPU that builds it (-march=native)" ON)
 
 include(GNUInstallDirs)

@@ -135,9 +135,9 @@ std::mutex& factor_mutex() {
 // Every call into CHOLMOD holds one lock (Debian's serial OpenBLAS fails concurrent supernodal
 // factorisations) and makes OpenMP's parallel regions serial (max-active-levels 0): CHOLMOD 3
 // runs its supernodal copy loops on 4 threads whatever the machine or OMP_NUM_THREADS, and on a
-// few cores their hand-offs cost more than the copies (docs/BENCHMARKS.md). libgomp keeps the
-// level process-wide, so a loop of another simulator meanwhile runs on one thread: later, but
-// bit-identical (every loop here gives the same result for any thread count).
+// few cores their hand-offs cost more than the copies (docs/BENCHMARKS.md, static apex solves).
+// libgomp keeps the level process-wide, so a loop of another simulator meanwhile runs on one
+// thread: later, but bit-identical (every loop here gives the same result for any thread count).
 class CholmodCall {
  public:
   CholmodCall() : lock_(factor_mutex()), levels_(omp_get_max_active_levels()) {
@@ -204,7 +204,7 @@ struct Simulator::Impl {
   using SpMat = Eigen::SparseMatrix<double>;
   // Supernodal: its dense blocks go through BLAS/LAPACK, which scripts/setup.sh makes OpenBLAS
   // (libopenblas0-serial: single-threaded, so deterministic); with it the supernodal factor
-  // solves faster than the simplicial one (docs/BENCHMARKS.md).
+  // solves faster than the simplicial one (docs/BENCHMARKS.md, static apex solves).
   struct Llt : Eigen::CholmodSupernodalLLT<SpMat, Eigen::Lower> {
     [[nodiscard]] const cholmod_factor& factor() const { return *this->m_cholmodFactor; }
   };
