@@ -159,13 +159,13 @@ class CholmodCall {
 // are kept: beyond it those unused longest (then the lowest index) are dropped after a step, so
 // that memory stays bounded under motion that presses ever new nodes onto the bone.
 struct ContactVectors {
-  std::vector<Eigen::VectorXf> lip_z;     // per lip pair (3 nf), or empty
-  std::vector<Eigen::VectorXf> skull_z;   // per node (3 nf), or empty
-  std::vector<Vec3> skull_z_normal;       // per node: the normal its skull_z was made for
-  std::vector<std::int64_t> lip_used;     // per lip pair: the step it was last used in
-  std::vector<std::int64_t> skull_used;   // per node: the step it was last used in
-  std::int64_t kept = 0;                  // vectors held
-  std::int64_t capacity = 0;              // vectors held at most after a step
+  std::vector<Eigen::VectorXf> lip_z;    // per lip pair (3 nf), or empty
+  std::vector<Eigen::VectorXf> skull_z;  // per node (3 nf), or empty
+  std::vector<Vec3> skull_z_normal;      // per node: the normal its skull_z was made for
+  std::vector<std::int64_t> lip_used;    // per lip pair: the step it was last used in
+  std::vector<std::int64_t> skull_used;  // per node: the step it was last used in
+  std::int64_t kept = 0;                 // vectors held
+  std::int64_t capacity = 0;             // vectors held at most after a step
 
   // Empties the cache for a new factor of 3 nf dofs with room for `bytes`.
   void reset(std::size_t lip_pairs, int nodes, int nf, double bytes) {
