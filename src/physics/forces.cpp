@@ -109,8 +109,8 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
   // Per-spring force on its first node, evaluated in parallel, then gathered per node in a
   // fixed order, so the result is bit-identical for any number of threads.
   // Scratch kept per calling thread, not allocated per call: a fresh vector of this size (1 MB at
-  // level 1) makes the allocator grow and trim its heap every time, at the springs' own cost
-  // (docs/BENCHMARKS.md, force evaluation).
+  // level 1) makes the allocator grow and trim its heap every time, and its page faults cost as
+  // much as the springs (docs/BENCHMARKS.md, force evaluation).
   // (Named through pointers inside the parallel loops: there a thread_local name would be the
   // worker thread's own, empty, buffer.)
   thread_local std::vector<double> fs_buffer, es_buffer;
