@@ -141,7 +141,8 @@ inline const Face& default_face() {
 }
 
 // scikit-image's astronaut photograph (Debian's python3-skimage), a smiling face.
-inline constexpr const char* kAstronaut = "/usr/lib/python3/dist-packages/skimage/data/astronaut.png";
+inline constexpr const char* kAstronaut =
+    "/usr/lib/python3/dist-packages/skimage/data/astronaut.png";
 
 // Runs `f` and returns the message of the sabiom::Error it throws; fails the test if it throws
 // nothing or something else.
