@@ -192,10 +192,13 @@ int main(int argc, char** argv) {
         std::printf(
             "%5.0f s wall: %ld steps, %.1f s simulated, %.1f ms/step, lowest lip gap %.3g mm, "
             "lowest height above bone %.3g mm, since the last line %ld unconverged steps and "
-            "largest residual %.3g N, %ld steps redone with the tangent matrix, peak RSS %.1f MB\n",
+            "largest residual %.3g N, %ld steps redone with the tangent matrix, largest contact "
+            "set "
+            "%lld, peak RSS %.1f MB\n",
             w, steps, static_cast<double>(steps) * dt, 1e3 * w / static_cast<double>(steps),
             1e3 * lowest_gap, 1e3 * lowest_height, window_unconverged, window_residual,
-            window_redos, peak_rss_mb());
+            window_redos, static_cast<long long>(sim->profile().largest_contact_set),
+            peak_rss_mb());
         window_unconverged = 0;
         window_redos = 0;
         window_residual = 0;

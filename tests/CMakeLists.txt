@@ -10,7 +10,7 @@ add_library(sabiom_test_settings INTERFACE)
 target_link_libraries(sabiom_test_settings INTERFACE sabiom nlohmann_json::nlohmann_json
   GTest::gtest GTest::gtest_main OpenMP::OpenMP_CXX sabiom_cholmod)
 # -O1: a test's own code is glue around the library (built at the build type's level), and
-# compiles in three quarters of -O3's time.
+# compiles faster at it (docs/BENCHMARKS.md, CI).
 target_compile_options(sabiom_test_settings INTERFACE ${SABIOM_WARNINGS} -O1)
 # tests/ for the shared fixtures; src/ for the internal headers (physics/supernodal_solve.hpp,
 # io/tinygltf.hpp) and CHOLMOD, for the tests of the library's internals.

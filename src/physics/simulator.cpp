@@ -721,6 +721,8 @@ class ContactCorrection {
     for (int i : pressed) hold_on_bone(i, 0.0);
     for (int i : landing) hold_on_bone(i, -height_above_bone(m, x_at, i));
     if (active.empty()) return;
+    c_.prof.largest_contact_set =
+        std::max(c_.prof.largest_contact_set, static_cast<std::int64_t>(active.size()));
     make_vectors(active);
     auto udot = [&](const Active& c, const auto& v) {
       double s = 0;

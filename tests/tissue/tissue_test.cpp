@@ -439,7 +439,9 @@ TEST(Tissue, RigidMotionsStoreNoEnergy) {
   for (Vec3& p : stretched) p.x() *= 1.01;
   const double u_stretch = spring_energy(t, stretched);
   EXPECT_GT(u_stretch, 0);
-  EXPECT_EQ(spring_energy(t, t.rest), 0.0);
+  // At rest only the rounding of the lengths, which the library and this file compute with
+  // other optimisations.
+  EXPECT_LT(spring_energy(t, t.rest), 1e-20 * u_stretch);
   std::vector<Vec3> moved = t.rest;
   for (Vec3& p : moved) p += Vec3(0.01, -0.02, 0.03);
   EXPECT_LT(spring_energy(t, moved), 1e-12 * u_stretch);

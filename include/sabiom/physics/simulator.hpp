@@ -44,6 +44,9 @@ struct StageProfile {
   // Contact vectors dropped to keep DynamicsOptions::contact_cache_bytes (made again when the
   // contact returns).
   std::int64_t contact_vectors_dropped = 0;
+  // The most constraints (lip pairs in contact and nodes held on the bone) of one constant-matrix
+  // correction: its vectors and its dense system of that order are the step's working memory.
+  std::int64_t largest_contact_set = 0;
 };
 
 struct StepStats {
