@@ -156,8 +156,9 @@ class CholmodCall {
 // The constant matrix's contact vectors z = A0^-1 u (single precision, like the factor they come
 // from): per lip pair (u: +n on the upper node, -n on the lower) and per node pressed onto the bone
 // (u = n e_i), each made on its first use and kept while the factor stays. At most `capacity`
-// are kept: beyond it those unused longest (then the lowest index) are dropped after a step, so
-// that memory stays bounded under motion that presses ever new nodes onto the bone.
+// are kept: beyond it those unused longest (then the lowest index) are dropped, before new ones
+// are made and after each step, so that memory stays bounded under motion that presses ever new
+// nodes onto the bone.
 struct ContactVectors {
   std::vector<Eigen::VectorXf> lip_z;    // per lip pair (3 nf), or empty
   std::vector<Eigen::VectorXf> skull_z;  // per node (3 nf), or empty
@@ -166,6 +167,20 @@ struct ContactVectors {
   std::vector<std::int64_t> skull_used;  // per node: the step it was last used in
   std::int64_t kept = 0;                 // vectors held
   std::int64_t capacity = 0;             // vectors held at most after a step
+  // The storage of the corrections' dense system (na x na, one row per constraint), kept for the
+  // next: a fresh allocation of that size each time would be mapped anew while the allocator's
+  // heap keeps the pages of the smaller ones.
+  std::vector<double> system;
+
+  // Storage for an na x na system; grows (the old storage freed first) but never shrinks.
+  double* system_storage(int na) {
+    const std::size_t n = static_cast<std::size_t>(na) * static_cast<std::size_t>(na);
+    if (system.size() < n) {
+      system = std::vector<double>();
+      system.resize(n);
+    }
+    return system.data();
+  }
 
   // Empties the cache for a new factor of 3 nf dofs with room for `bytes`.
   void reset(std::size_t lip_pairs, int nodes, int nf, double bytes) {
@@ -178,18 +193,21 @@ struct ContactVectors {
     capacity = std::max<std::int64_t>(
         1, static_cast<std::int64_t>(bytes / (sizeof(float) * 3.0 * std::max(nf, 1))));
   }
-  // Drops the vectors unused longest until at most `capacity` are held; returns how many.
-  std::int64_t trim() {
-    if (kept <= capacity) return 0;
+  // Drops the vectors unused longest, but none last used in step `keep_step`, until `incoming`
+  // more fit within `capacity`; returns how many. Before a batch is made (the step's working set
+  // is then the cache or the contact set, not both) and after each step (incoming 0).
+  std::int64_t trim(std::int64_t incoming = 0, std::int64_t keep_step = -2) {
+    if (kept + incoming <= capacity) return 0;
     std::vector<std::pair<std::int64_t, int>> held;  // (last use, slot): lips first, then nodes
     const int nl = static_cast<int>(lip_z.size());
     for (int k = 0; k < nl; ++k)
-      if (lip_z[k].size() > 0) held.emplace_back(lip_used[k], k);
+      if (lip_z[k].size() > 0 && lip_used[k] != keep_step) held.emplace_back(lip_used[k], k);
     for (int i = 0; i < static_cast<int>(skull_z.size()); ++i)
-      if (skull_z[i].size() > 0) held.emplace_back(skull_used[i], nl + i);
+      if (skull_z[i].size() > 0 && skull_used[i] != keep_step)
+        held.emplace_back(skull_used[i], nl + i);
     std::sort(held.begin(), held.end());
     std::int64_t dropped = 0;
-    for (std::size_t k = 0; k < held.size() && kept > capacity; ++k) {
+    for (std::size_t k = 0; k < held.size() && kept + incoming > capacity; ++k) {
       const int slot = held[k].second;
       Eigen::VectorXf& z = slot < nl ? lip_z[slot] : skull_z[slot - nl];
       z = Eigen::VectorXf();
@@ -731,7 +749,7 @@ class ContactCorrection {
       return s;
     };
     const int na = static_cast<int>(active.size());
-    Eigen::MatrixXd S(na, na);
+    Eigen::Map<Eigen::MatrixXd> S(v_.system_storage(na), na, na);
     Eigen::VectorXd w(na);
     for (int p = 0; p < na; ++p) {
       w[p] = udot(active[p], yv) - active[p].target;
@@ -752,6 +770,7 @@ class ContactCorrection {
       if (c.z->size() == 0 &&
           std::none_of(fresh.begin(), fresh.end(), [&](const Active* f) { return f->z == c.z; }))
         fresh.push_back(&c);
+    c_.prof.contact_vectors_dropped += v_.trim(static_cast<std::int64_t>(fresh.size()), step_);
     // In batches of at most kBatch columns: the solve's work buffers grow to the widest batch
     // and stay, and each column's arithmetic is the same in any batch.
     constexpr std::size_t kBatch = 32;

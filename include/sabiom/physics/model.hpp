@@ -190,9 +190,9 @@ struct DynamicsOptions {
   // iterates combined (0: off).
   int anderson_history = 5;
   // With SystemMatrix::Constant, the contact vectors (one solve with the factor per lip pair in
-  // contact and per node pressed onto the bone, kept for reuse) take at most this much memory
-  // after a step; those unused longest are dropped first (StageProfile::contact_vectors_dropped)
-  // [bytes].
+  // contact and per node pressed onto the bone, kept for reuse) take at most this much memory,
+  // or those of one step's contacts when they need more; those unused longest are dropped first
+  // (StageProfile::contact_vectors_dropped) [bytes].
   double contact_cache_bytes = 32.0 * 1024 * 1024;
   // Blow-up detection.
   double max_displacement_m = 0.05;   // from rest [m]
