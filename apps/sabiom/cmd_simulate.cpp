@@ -437,6 +437,7 @@ int run_simulate(const SimulateArgs& a) {
                        {"double_fallbacks", p.double_fallbacks},
                        {"tangent_redos", p.tangent_redos},
                        {"contact_vectors_dropped", p.contact_vectors_dropped},
+                       {"contact_vectors_streamed", p.contact_vectors_streamed},
                        {"largest_contact_set", p.largest_contact_set},
                        {"stages", stages}};
     write_json((fs::path(a.out) / "profile.json").string(), prof);

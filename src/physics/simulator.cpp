@@ -3,6 +3,7 @@
 #include <Eigen/CholmodSupport>
 #include <Eigen/Sparse>
 #include <algorithm>
+#include <cassert>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -156,9 +157,9 @@ class CholmodCall {
 // The constant matrix's contact vectors z = A0^-1 u (single precision, like the factor they come
 // from): per lip pair (u: +n on the upper node, -n on the lower) and per node pressed onto the bone
 // (u = n e_i), each made on its first use and kept while the factor stays. At most `capacity`
-// are kept: beyond it those unused longest (then the lowest index) are dropped, before new ones
-// are made and after each step, so that memory stays bounded under motion that presses ever new
-// nodes onto the bone.
+// are kept, so that memory stays bounded however many nodes the motion presses onto the bone:
+// before new ones are made those unused longest (then the lowest index) are dropped, and a
+// correction with more constraints than the cache holds uses the rest once and drops them.
 struct ContactVectors {
   std::vector<Eigen::VectorXf> lip_z;    // per lip pair (3 nf), or empty
   std::vector<Eigen::VectorXf> skull_z;  // per node (3 nf), or empty
@@ -194,9 +195,8 @@ struct ContactVectors {
         1, static_cast<std::int64_t>(bytes / (sizeof(float) * 3.0 * std::max(nf, 1))));
   }
   // Drops the vectors unused longest, but none last used in step `keep_step`, until `incoming`
-  // more fit within `capacity`; returns how many. Before a batch is made (the step's working set
-  // is then the cache or the contact set, not both) and after each step (incoming 0).
-  std::int64_t trim(std::int64_t incoming = 0, std::int64_t keep_step = -2) {
+  // more fit within `capacity`; returns how many.
+  std::int64_t trim(std::int64_t incoming, std::int64_t keep_step) {
     if (kept + incoming <= capacity) return 0;
     std::vector<std::pair<std::int64_t, int>> held;  // (last use, slot): lips first, then nodes
     const int nl = static_cast<int>(lip_z.size());
@@ -741,7 +741,6 @@ class ContactCorrection {
     if (active.empty()) return;
     c_.prof.largest_contact_set =
         std::max(c_.prof.largest_contact_set, static_cast<std::int64_t>(active.size()));
-    make_vectors(active);
     auto udot = [&](const Active& c, const auto& v) {
       double s = 0;
       if (c.a >= 0) s += c.n.dot(v.template segment<3>(3 * c.a).template cast<double>());
@@ -750,46 +749,98 @@ class ContactCorrection {
     };
     const int na = static_cast<int>(active.size());
     Eigen::Map<Eigen::MatrixXd> S(v_.system_storage(na), na, na);
+    // Columns of S for the constraints whose vectors are not kept (the cache full): filled, and
+    // flagged, as those vectors are made.
+    std::vector<char> streamed(static_cast<std::size_t>(na), 0);
+    make_vectors(active, [&](int q, const Eigen::VectorXf& z) {
+      for (int p = 0; p < na; ++p) S(p, q) = udot(active[p], z);
+      streamed[q] = 1;
+    });
     Eigen::VectorXd w(na);
     for (int p = 0; p < na; ++p) {
       w[p] = udot(active[p], yv) - active[p].target;
-      for (int q = 0; q < na; ++q) S(p, q) = udot(active[p], *active[q].z);
+      for (int q = 0; q < na; ++q)
+        if (!streamed[q]) S(p, q) = udot(active[p], *active[q].z);
       S(p, p) += active[p].inv_k;
     }
     // Factorised in place: S can be large (one row per contact) and is not needed after.
     const Eigen::LDLT<Eigen::Ref<Eigen::MatrixXd>> ldlt(S);
     const Eigen::VectorXd coef = ldlt.solve(w);
-    for (int p = 0; p < na; ++p) yv -= coef[p] * active[p].z->cast<double>();
+    bool any_streamed = false;
+    for (int p = 0; p < na; ++p) {
+      if (streamed[p])
+        any_streamed = true;
+      else
+        yv -= coef[p] * active[p].z->cast<double>();
+    }
+    // The vectors not kept enter as one solve, A0^-1 (sum_p coef_p u_p): memory stays that of
+    // the cache however many constraints are active.
+    if (any_streamed) {
+      Eigen::VectorXd r = Eigen::VectorXd::Zero(3 * c_.nf);
+      for (int p = 0; p < na; ++p) {
+        if (!streamed[p]) continue;
+        const Active& c = active[p];
+        if (c.a >= 0) r.segment<3>(3 * c.a) += coef[p] * c.n;
+        if (c.b >= 0) r.segment<3>(3 * c.b) -= coef[p] * c.n;
+      }
+      Eigen::VectorXd dz;
+      factor_.solve(r, dz, threads_);
+      yv -= dz;
+      ++c_.prof.back_substitutions;
+    }
   }
 
   // The vectors of the constraints new since the factorisation, solved together: one pass over
-  // the factor per batch of them.
-  void make_vectors(const std::vector<Active>& active) {
-    std::vector<const Active*> fresh;  // the first constraint of each vector to make
-    for (const Active& c : active)
-      if (c.z->size() == 0 &&
-          std::none_of(fresh.begin(), fresh.end(), [&](const Active* f) { return f->z == c.z; }))
-        fresh.push_back(&c);
-    c_.prof.contact_vectors_dropped += v_.trim(static_cast<std::int64_t>(fresh.size()), step_);
+  // the factor per batch of them. Those that fit in the cache are kept; the others are handed to
+  // `stream(q, z)` for each constraint q they belong to, and then dropped.
+  template <class Stream>
+  void make_vectors(const std::vector<Active>& active, Stream&& stream) {
+    std::vector<int> fresh;                 // the first constraint of each vector to make
+    std::vector<std::vector<int>> sharing;  // per fresh vector: every constraint it belongs to
+    for (int q = 0; q < static_cast<int>(active.size()); ++q) {
+      const Active& c = active[q];
+      if (c.z->size() != 0) continue;
+      const auto it =
+          std::find_if(fresh.begin(), fresh.end(), [&](int f) { return active[f].z == c.z; });
+      if (it == fresh.end()) {
+        fresh.push_back(q);
+        sharing.push_back({q});
+      } else {
+        sharing[static_cast<std::size_t>(it - fresh.begin())].push_back(q);
+      }
+    }
+    const auto count_fresh = static_cast<std::int64_t>(fresh.size());
+    c_.prof.contact_vectors_dropped += v_.trim(count_fresh, step_);
+    const std::int64_t keep = std::clamp<std::int64_t>(v_.capacity - v_.kept, 0, count_fresh);
     // In batches of at most kBatch columns: the solve's work buffers grow to the widest batch
     // and stay, and each column's arithmetic is the same in any batch.
     constexpr std::size_t kBatch = 32;
+    Eigen::VectorXf scratch;
     for (std::size_t first = 0; first < fresh.size(); first += kBatch) {
       const std::size_t count = std::min(kBatch, fresh.size() - first);
       Eigen::MatrixXd U = Eigen::MatrixXd::Zero(3 * c_.nf, static_cast<int>(count));
       for (std::size_t k = 0; k < count; ++k) {
-        const Active& c = *fresh[first + k];
+        const Active& c = active[fresh[first + k]];
         const int col = static_cast<int>(k);
         if (c.a >= 0) U.block<3, 1>(3 * c.a, col) = c.n;
         if (c.b >= 0) U.block<3, 1>(3 * c.b, col) = -c.n;
       }
       Eigen::MatrixXd Z;
       factor_.solve(U, Z, threads_);
-      for (std::size_t k = 0; k < count; ++k)
-        *fresh[first + k]->z = Z.col(static_cast<int>(k)).cast<float>();
+      for (std::size_t k = 0; k < count; ++k) {
+        const std::size_t f = first + k;
+        if (static_cast<std::int64_t>(f) < keep) {
+          *active[fresh[f]].z = Z.col(static_cast<int>(k)).cast<float>();
+          continue;
+        }
+        scratch = Z.col(static_cast<int>(k)).cast<float>();
+        for (int q : sharing[f]) stream(q, scratch);
+      }
     }
-    v_.kept += static_cast<std::int64_t>(fresh.size());
-    c_.prof.back_substitutions += static_cast<std::int64_t>(fresh.size());
+    v_.kept += keep;
+    c_.prof.contact_vectors_streamed += count_fresh - keep;
+    c_.prof.back_substitutions += count_fresh;
+    assert(v_.kept <= v_.capacity);
   }
 
   const SolveContext& c_;
@@ -1051,7 +1102,6 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
       fresh = 0;
     }
   }
-  prof.contact_vectors_dropped += impl_->contact.trim();
   return finish(ctx, state, next, h, std::move(cur), step_converged, stats);
 }
 

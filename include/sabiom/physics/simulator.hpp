@@ -44,6 +44,9 @@ struct StageProfile {
   // Contact vectors dropped to keep DynamicsOptions::contact_cache_bytes (made again when the
   // contact returns).
   std::int64_t contact_vectors_dropped = 0;
+  // Contact vectors used for one correction only and not kept: its constraints outnumbered what
+  // DynamicsOptions::contact_cache_bytes holds.
+  std::int64_t contact_vectors_streamed = 0;
   // The most constraints (lip pairs in contact and nodes held on the bone) of one constant-matrix
   // correction: its vectors and its dense system of that order are the step's working memory.
   std::int64_t largest_contact_set = 0;
