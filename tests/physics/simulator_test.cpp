@@ -576,6 +576,53 @@ TEST(FaceLips, PressedLipsDoNotCrossInTheImplicitAndStaticSolvers) {
   }
 }
 
+// A contact cache too small for the contact set keeps its bound (vectors beyond it are used once
+// and dropped) and moves the face as the default cache does, the steps solved to convergence (a
+// step cut short at 4 iterations ends where its directions led it): the memory of a correction
+// must not grow with the number of contacts, nor its result depend on the cache.
+TEST(FaceContactCache, ACacheSmallerThanTheContactSetKeepsItsBoundAndTheMotion) {
+  auto t = test::face_tissue(0);
+  auto base = make_model(t, {}, {});
+  const MuscleLoad up = lip_press(*base, true), down = lip_press(*base, false);
+  const double force = 0.5;
+  const int steps = sanitizer_build() ? 6 : 12;
+  struct Run {
+    State state;
+    StageProfile profile;
+    double lowest_gap;
+  };
+  auto run = [&](double cache_vectors) {
+    DynamicsOptions o = options(Integrator::BackwardEuler, 1.0 / 60);
+    o.constant_max_iterations = 200;
+    o.newton_step_tolerance_m = 1e-10;
+    if (cache_vectors > 0)
+      o.contact_cache_bytes = cache_vectors * 3.0 * sizeof(float) * base->free_nodes.size();
+    auto m = make_model(t, {up, down}, o);
+    Simulator sim(m);
+    State s = rest_state(*m);
+    s.muscle[0].force_n = s.muscle[1].force_n = force;
+    double lowest = lowest_lip_gap(*m, s.x);
+    EXPECT_TRUE(run_steps(sim, s, Controls{{force, force}}, steps, [&](const StepStats&) {
+      lowest = std::min(lowest, lowest_lip_gap(*m, s.x));
+    }));
+    return Run{s, sim.profile(), lowest};
+  };
+  const Run full = run(0), small = run(4);
+  std::cout << "[ measure ] lips pressed, " << steps << " steps: largest contact set "
+            << small.profile.largest_contact_set << ", with room for 4 vectors "
+            << small.profile.contact_vectors_streamed << " streamed and "
+            << small.profile.contact_vectors_dropped
+            << " dropped; difference from the default cache "
+            << max_node_distance(small.state.x, full.state.x) << " m\n";
+  EXPECT_EQ(full.profile.contact_vectors_streamed, 0);
+  ASSERT_GT(small.profile.largest_contact_set, 4) << "the press makes too few contacts to test";
+  EXPECT_GT(small.profile.contact_vectors_streamed, 0);
+  EXPECT_GE(small.lowest_gap, -1e-9) << "the lips crossed with the small cache";
+  EXPECT_GT(max_node_distance(full.state.x, rest_state(*base).x), 1e-4)
+      << "the press moved nothing";
+  EXPECT_LT(max_node_distance(small.state.x, full.state.x), 2e-6);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Equilibrium: the static solve, backward Euler run to rest and an explicit run to rest agree.
 
