@@ -13,16 +13,13 @@ std::string tri_str(const Tri& t) {
   s << "(" << t[0] << ", " << t[1] << ", " << t[2] << ")";
   return s.str();
 }
-}  // namespace
 
-Topology build_topology(const std::vector<Tri>& triangles, int num_vertices,
-                        const std::string& what) {
-  Topology topo;
-  const int n = num_vertices;
-  topo.vertex_tris.assign(n, {});
-  std::map<Edge, int> edge_index;
-  // directed edge -> triangle, to detect inconsistent orientation
-  std::map<std::pair<int, int>, int> directed;
+using DirectedEdges = std::map<std::pair<int, int>, int>;  // (a, b) -> its triangle
+
+// The triangles checked (indices in range, no repeated vertex, no directed edge used twice); each
+// vertex's triangles, each directed edge's triangle and each edge's triangle count.
+void index_triangles(const std::vector<Tri>& triangles, int n, const std::string& what,
+                     Topology& topo, DirectedEdges& directed, std::map<Edge, int>& edge_index) {
   for (int t = 0; t < static_cast<int>(triangles.size()); ++t) {
     const Tri& tri = triangles[t];
     for (int k = 0; k < 3; ++k) {
@@ -53,6 +50,11 @@ Topology build_topology(const std::vector<Tri>& triangles, int num_vertices,
       (void)einserted;
     }
   }
+}
+
+// The edges (at most two triangles each), their triangle counts and the vertex neighbours.
+void collect_edges(const std::map<Edge, int>& edge_index, int n, const std::string& what,
+                   Topology& topo) {
   topo.edges.reserve(edge_index.size());
   topo.edge_tri_count.reserve(edge_index.size());
   topo.neighbours.assign(n, {});
@@ -68,9 +70,11 @@ Topology build_topology(const std::vector<Tri>& triangles, int num_vertices,
     topo.neighbours[e.second].push_back(e.first);
   }
   for (auto& nb : topo.neighbours) std::sort(nb.begin(), nb.end());
+}
 
-  // Boundary: directed half-edges without a twin. Each boundary vertex of a manifold mesh has
-  // exactly one outgoing boundary half-edge.
+// Boundary: directed half-edges without a twin. Each boundary vertex of a manifold mesh has
+// exactly one outgoing boundary half-edge.
+void trace_boundary(const DirectedEdges& directed, int n, const std::string& what, Topology& topo) {
   topo.on_boundary.assign(n, false);
   std::vector<int> next(n, -1);
   for (const auto& [de, t] : directed) {
@@ -97,8 +101,11 @@ Topology build_topology(const std::vector<Tri>& triangles, int num_vertices,
     }
     topo.boundary_loops.push_back(std::move(loop));
   }
-  // Interior vertices must have a single closed fan; boundary ones a single open fan. A vertex
-  // fan is a single fan iff #edges around == #tris (closed) or #tris + 1 (open).
+}
+
+// Interior vertices must have a single closed fan; boundary ones a single open fan. A vertex
+// fan is a single fan iff #edges around == #tris (closed) or #tris + 1 (open).
+void check_fans(int n, const std::string& what, const Topology& topo) {
   for (int v = 0; v < n; ++v) {
     const auto ntri = topo.vertex_tris[v].size();
     const auto nedge = topo.neighbours[v].size();
@@ -109,6 +116,21 @@ Topology build_topology(const std::vector<Tri>& triangles, int num_vertices,
           what, "vertex " + std::to_string(v) + " has a non-manifold neighbourhood (several fans)");
     }
   }
+}
+
+}  // namespace
+
+Topology build_topology(const std::vector<Tri>& triangles, int num_vertices,
+                        const std::string& what) {
+  Topology topo;
+  const int n = num_vertices;
+  topo.vertex_tris.assign(n, {});
+  std::map<Edge, int> edge_index;
+  DirectedEdges directed;
+  index_triangles(triangles, n, what, topo, directed, edge_index);
+  collect_edges(edge_index, n, what, topo);
+  trace_boundary(directed, n, what, topo);
+  check_fans(n, what, topo);
   return topo;
 }
 

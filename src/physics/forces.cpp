@@ -102,6 +102,53 @@ void BlockJacobian::add(int i, int j, const Mat3& b) {
   values[k] += b;
 }
 
+namespace {
+
+// Per node, the sum of its springs' forces (fx, fy, fz: on each spring's first node), in the
+// incidence order whatever the thread count.
+void gather_spring_forces(const Model& m, const double* fx, const double* fy, const double* fz,
+                          Eigen::VectorXd& f, int threads) {
+  const int N = m.num_nodes();
+#pragma omp parallel for schedule(static) num_threads(threads) if (N > 4096)
+  for (int i = 0; i < N; ++i) {
+    double sx = 0, sy = 0, sz = 0;
+    for (int q = m.incidence_start[i]; q < m.incidence_start[i + 1]; ++q) {
+      // incidence_oriented: k where the node is the spring's first end, ~k at its second
+      const int e = m.incidence_oriented[q];
+      const int k = e >= 0 ? e : ~e;
+      const double sign = e >= 0 ? 1.0 : -1.0;
+      sx += sign * fx[k];
+      sy += sign * fy[k];
+      sz += sign * fz[k];
+    }
+    f[3 * i] += sx;
+    f[3 * i + 1] += sy;
+    f[3 * i + 2] += sz;
+  }
+}
+
+void add_spring_jacobian(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
+  const DynamicsOptions& o = m.options();
+  for (const Spring& s : m.tissue().springs) {
+    const Vec3 d = node(x, s.i) - node(x, s.j);
+    const double l = d.norm();
+    if (l <= 0) continue;
+    const Vec3 u = d / l;
+    const SpringEval e = spring_law(o, s, l);
+    const Mat3 uu = u * u.transpose();
+    double transverse = e.tension / l;
+    if (out.definite && transverse < 0) transverse = 0;
+    const Mat3 H = out.isotropic ? Mat3(e.slope * Mat3::Identity())
+                                 : Mat3(e.slope * uu + transverse * (Mat3::Identity() - uu));
+    add_block(out, s.i, s.i, -H);
+    add_block(out, s.j, s.j, -H);
+    add_block(out, s.i, s.j, H);
+    add_block(out, s.j, s.i, H);
+  }
+}
+
+}  // namespace
+
 void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
   const auto& springs = m.tissue().springs;
   const int S = static_cast<int>(springs.size());
@@ -147,8 +194,6 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
       if constexpr (decltype(with_energy)::value) es[k] = e.energy;
     }
   };
-  const int N = m.num_nodes();
-  Eigen::VectorXd& f = *out.force;
 #pragma omp parallel for schedule(static) num_threads(threads) if (S > 4096)
   for (int b = 0; b < blocks; ++b) {
     if (energy) {
@@ -157,151 +202,146 @@ void add_spring_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out
       block(b, std::false_type{});
     }
   }
-#pragma omp parallel for schedule(static) num_threads(threads) if (N > 4096)
-  for (int i = 0; i < N; ++i) {
-    double sx = 0, sy = 0, sz = 0;
-    for (int q = m.incidence_start[i]; q < m.incidence_start[i + 1]; ++q) {
-      // incidence_oriented: k where the node is the spring's first end, ~k at its second
-      const int e = m.incidence_oriented[q];
-      const int k = e >= 0 ? e : ~e;
-      const double sign = e >= 0 ? 1.0 : -1.0;
-      sx += sign * fx[k];
-      sy += sign * fy[k];
-      sz += sign * fz[k];
-    }
-    f[3 * i] += sx;
-    f[3 * i + 1] += sy;
-    f[3 * i + 2] += sz;
-  }
+  gather_spring_forces(m, fx, fy, fz, *out.force, threads);
   if (energy) {
     double e = 0;
     for (int k = 0; k < S; ++k) e += es[k];
     *out.energy += e;
   }
-  if (wants_jacobian(out)) {
-    for (const Spring& s : springs) {
-      const Vec3 d = node(x, s.i) - node(x, s.j);
-      const double l = d.norm();
-      if (l <= 0) continue;
-      const Vec3 u = d / l;
-      const SpringEval e = spring_law(o, s, l);
-      const Mat3 uu = u * u.transpose();
-      double transverse = e.tension / l;
-      if (out.definite && transverse < 0) transverse = 0;
-      const Mat3 H = out.isotropic ? Mat3(e.slope * Mat3::Identity())
-                                   : Mat3(e.slope * uu + transverse * (Mat3::Identity() - uu));
-      add_block(out, s.i, s.i, -H);
-      add_block(out, s.j, s.j, -H);
-      add_block(out, s.i, s.j, H);
-      add_block(out, s.j, s.i, H);
+  if (wants_jacobian(out)) add_spring_jacobian(m, x, out);
+}
+
+namespace {
+
+// One prism's state at x: its corners, their centroid, the volume's change and gradient, and (the
+// paper's form) its top and bottom triangles' normals.
+struct PrismState {
+  std::array<Vec3, 6> p;   // corners [m]
+  Vec3 c = Vec3::Zero();   // centroid [m]
+  double dV = 0;           // volume less the rest volume [m^3]
+  std::array<Vec3, 6> g;   // d volume / d corner [m^2]
+  Vec3 wt = Vec3::Zero();  // top triangle's (away from the bone) edge cross product [m^2]
+  Vec3 wb = Vec3::Zero();  // bottom triangle's [m^2]
+  Vec3 nt = Vec3::Zero();  // top unit normal
+  Vec3 nb = Vec3::Zero();  // bottom unit normal, toward the bone
+};
+
+PrismState prism_state(const Model& m, const Eigen::VectorXd& x, int e, bool paper) {
+  const Prism& pr = m.tissue().prisms[e];
+  PrismState s;
+  for (int k = 0; k < 6; ++k) {
+    s.p[k] = node(x, pr.nodes[k]);
+    s.c += s.p[k];
+  }
+  s.c /= 6.0;
+  // Volume and its gradient (local corners 0..5).
+  double V = 0;
+  s.g.fill(Vec3::Zero());
+  for (const auto& tet : m.prism_tet_local[e]) {
+    const int a = tet[0], b = tet[1], cc = tet[2], d = tet[3];
+    const Vec3 e1 = s.p[b] - s.p[a], e2 = s.p[cc] - s.p[a], e3 = s.p[d] - s.p[a];
+    V += e1.cross(e2).dot(e3) / 6.0;
+    const Vec3 gb = e2.cross(e3) / 6.0, gc = e3.cross(e1) / 6.0, gd = e1.cross(e2) / 6.0;
+    s.g[b] += gb;
+    s.g[cc] += gc;
+    s.g[d] += gd;
+    s.g[a] -= gb + gc + gd;
+  }
+  s.dV = V - pr.rest_volume;
+  if (paper) {
+    s.wt = (s.p[1] - s.p[0]).cross(s.p[2] - s.p[0]);
+    s.wb = (s.p[4] - s.p[3]).cross(s.p[5] - s.p[3]);
+    s.nt = s.wt.normalized();
+    s.nb = -s.wb.normalized();
+  }
+  return s;
+}
+
+// Hessian of the prism volume, H[a][b] = d g_a / d p_b, summed over its tets.
+void prism_volume_hessian(const Model& m, int e, const PrismState& s,
+                          std::array<std::array<Mat3, 6>, 6>& H) {
+  for (auto& row : H) row.fill(Mat3::Zero());
+  for (const auto& tet : m.prism_tet_local[e]) {
+    const int id[4] = {tet[0], tet[1], tet[2], tet[3]};
+    const Vec3 e1 = s.p[id[1]] - s.p[id[0]], e2 = s.p[id[2]] - s.p[id[0]],
+               e3 = s.p[id[3]] - s.p[id[0]];
+    Mat3 h[4][4];
+    for (auto& row : h)
+      for (auto& b : row) b.setZero();
+    h[1][2] = -skew(e3) / 6.0;
+    h[1][3] = skew(e2) / 6.0;
+    h[2][1] = skew(e3) / 6.0;
+    h[2][3] = -skew(e1) / 6.0;
+    h[3][1] = -skew(e2) / 6.0;
+    h[3][2] = skew(e1) / 6.0;
+    for (int a = 1; a < 4; ++a) h[a][0] = -(h[a][1] + h[a][2] + h[a][3]);
+    for (int b = 0; b < 4; ++b) h[0][b] = -(h[1][b] + h[2][b] + h[3][b]);
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b) H[id[a]][id[b]] += h[a][b];
+  }
+}
+
+// d n / d corner for the top (corners 0,1,2) and bottom (3,4,5) triangles.
+Mat3 normal_derivative(const Vec3& w, const Vec3& a, const Vec3& b, const Vec3& c2, int which) {
+  const double len = w.norm();
+  const Vec3 n = w / len;
+  const Mat3 P = (Mat3::Identity() - n * n.transpose()) / len;
+  const Vec3 u = which == 0 ? Vec3(c2 - b) : which == 1 ? Vec3(a - c2) : Vec3(b - a);
+  return Mat3(P * skew(u));
+}
+
+// The Jacobian blocks of prism e's volume and shape forces.
+void add_prism_jacobian(const Model& m, int e, const PrismState& s, bool paper, ForceOutput out) {
+  const Prism& pr = m.tissue().prisms[e];
+  const double k1 = m.k1[e], k2 = m.k2[e], kE = m.k1_energy[e];
+  std::array<std::array<Mat3, 6>, 6> H;
+  if (!out.definite && !paper && s.dV != 0) prism_volume_hessian(m, e, s, H);
+  for (int i = 0; i < 6; ++i) {
+    const Vec3 ni = i < 3 ? s.nt : s.nb;
+    for (int j = 0; j < 6; ++j) {
+      Mat3 J;
+      if (out.definite || out.isotropic) {
+        J = -kE * s.g[i] * s.g[j].transpose();
+      } else if (!paper) {
+        J = -kE * s.g[i] * s.g[j].transpose();
+        if (s.dV != 0) J += -kE * s.dV * H[i][j];
+      } else {
+        J = -k1 * ni * s.g[j].transpose();
+        const bool same = (i < 3) == (j < 3);
+        if (same && s.dV != 0) {
+          const int base = i < 3 ? 0 : 3;
+          const Mat3 D = normal_derivative(i < 3 ? s.wt : s.wb, s.p[base], s.p[base + 1],
+                                           s.p[base + 2], j - base);
+          J += -k1 * s.dV * (i < 3 ? D : Mat3(-D));
+        }
+      }
+      J -= k2 * ((i == j ? 1.0 : 0.0) - 1.0 / 6.0) * Mat3::Identity();
+      add_block(out, pr.nodes[i], pr.nodes[j], J);
     }
   }
 }
 
+}  // namespace
+
 void add_volume_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput out) {
   const auto& prisms = m.tissue().prisms;
   const int P = static_cast<int>(prisms.size());
+  const bool paper = m.options().volume_form == VolumeForm::Paper;
   Eigen::VectorXd& f = *out.force;
   double energy = 0;
   for (int e = 0; e < P; ++e) {
-    const double k1 = m.k1[e], k2 = m.k2[e];
-    if (k1 == 0 && k2 == 0 && m.k1_energy[e] == 0) continue;
+    const double k1 = m.k1[e], k2 = m.k2[e], kE = m.k1_energy[e];
+    if (k1 == 0 && k2 == 0 && kE == 0) continue;
     const Prism& pr = prisms[e];
-    std::array<Vec3, 6> p;
-    Vec3 c = Vec3::Zero();
+    const PrismState s = prism_state(m, x, e, paper);
     for (int k = 0; k < 6; ++k) {
-      p[k] = node(x, pr.nodes[k]);
-      c += p[k];
-    }
-    c /= 6.0;
-    // Volume and its gradient (local corners 0..5).
-    double V = 0;
-    std::array<Vec3, 6> g;
-    g.fill(Vec3::Zero());
-    const auto& tl = m.prism_tet_local[e];
-    for (const auto& tet : tl) {
-      const int a = tet[0], b = tet[1], cc = tet[2], d = tet[3];
-      const Vec3 e1 = p[b] - p[a], e2 = p[cc] - p[a], e3 = p[d] - p[a];
-      V += e1.cross(e2).dot(e3) / 6.0;
-      const Vec3 gb = e2.cross(e3) / 6.0, gc = e3.cross(e1) / 6.0, gd = e1.cross(e2) / 6.0;
-      g[b] += gb;
-      g[cc] += gc;
-      g[d] += gd;
-      g[a] -= gb + gc + gd;
-    }
-    const double dV = V - pr.rest_volume;
-    const double kE = m.k1_energy[e];
-    const bool paper = m.options().volume_form == VolumeForm::Paper;
-    // Unit normals (the paper's form only): top triangle (away from the bone), bottom triangle
-    // (toward the bone).
-    Vec3 wt = Vec3::Zero(), wb = Vec3::Zero(), nt = Vec3::Zero(), nb = Vec3::Zero();
-    if (paper) {
-      wt = (p[1] - p[0]).cross(p[2] - p[0]);
-      wb = (p[4] - p[3]).cross(p[5] - p[3]);
-      nt = wt.normalized();
-      nb = -wb.normalized();
-    }
-    for (int k = 0; k < 6; ++k) {
-      const Vec3 dev = p[k] - c - m.prism_rest_offset[6 * e + k];
-      const Vec3 q = paper ? Vec3(k1 * dV * (k < 3 ? nt : nb)) : Vec3(kE * dV * g[k]);
+      const Vec3 dev = s.p[k] - s.c - m.prism_rest_offset[6 * e + k];
+      const Vec3 q = paper ? Vec3(k1 * s.dV * (k < 3 ? s.nt : s.nb)) : Vec3(kE * s.dV * s.g[k]);
       f.segment<3>(3 * pr.nodes[k]) += -q - k2 * dev;
       energy += 0.5 * k2 * dev.squaredNorm();
     }
-    energy += 0.5 * kE * dV * dV;
-    if (wants_jacobian(out)) {
-      // Hessian of the prism volume, H[a][b] = d g_a / d p_b, summed over its tets.
-      std::array<std::array<Mat3, 6>, 6> H;
-      if (!out.definite && !paper && dV != 0) {
-        for (auto& row : H) row.fill(Mat3::Zero());
-        for (const auto& tet : tl) {
-          const int id[4] = {tet[0], tet[1], tet[2], tet[3]};
-          const Vec3 e1 = p[id[1]] - p[id[0]], e2 = p[id[2]] - p[id[0]], e3 = p[id[3]] - p[id[0]];
-          Mat3 h[4][4];
-          for (auto& row : h)
-            for (auto& b : row) b.setZero();
-          h[1][2] = -skew(e3) / 6.0;
-          h[1][3] = skew(e2) / 6.0;
-          h[2][1] = skew(e3) / 6.0;
-          h[2][3] = -skew(e1) / 6.0;
-          h[3][1] = -skew(e2) / 6.0;
-          h[3][2] = skew(e1) / 6.0;
-          for (int a = 1; a < 4; ++a) h[a][0] = -(h[a][1] + h[a][2] + h[a][3]);
-          for (int b = 0; b < 4; ++b) h[0][b] = -(h[1][b] + h[2][b] + h[3][b]);
-          for (int a = 0; a < 4; ++a)
-            for (int b = 0; b < 4; ++b) H[id[a]][id[b]] += h[a][b];
-        }
-      }
-      // d n / d corner for the top (corners 0,1,2) and bottom (3,4,5) triangles.
-      auto dn = [](const Vec3& w, const Vec3& a, const Vec3& b, const Vec3& c2, int which) {
-        const double len = w.norm();
-        const Vec3 n = w / len;
-        const Mat3 P = (Mat3::Identity() - n * n.transpose()) / len;
-        const Vec3 u = which == 0 ? Vec3(c2 - b) : which == 1 ? Vec3(a - c2) : Vec3(b - a);
-        return Mat3(P * skew(u));
-      };
-      for (int i = 0; i < 6; ++i) {
-        const Vec3 ni = i < 3 ? nt : nb;
-        for (int j = 0; j < 6; ++j) {
-          Mat3 J;
-          if (out.definite || out.isotropic) {
-            J = -kE * g[i] * g[j].transpose();
-          } else if (!paper) {
-            J = -kE * g[i] * g[j].transpose();
-            if (dV != 0) J += -kE * dV * H[i][j];
-          } else {
-            J = -k1 * ni * g[j].transpose();
-            const bool same = (i < 3) == (j < 3);
-            if (same && dV != 0) {
-              const int base = i < 3 ? 0 : 3;
-              const Mat3 D = dn(i < 3 ? wt : wb, p[base], p[base + 1], p[base + 2], j - base);
-              J += -k1 * dV * (i < 3 ? D : Mat3(-D));
-            }
-          }
-          J -= k2 * ((i == j ? 1.0 : 0.0) - 1.0 / 6.0) * Mat3::Identity();
-          add_block(out, pr.nodes[i], pr.nodes[j], J);
-        }
-      }
-    }
+    energy += 0.5 * kE * s.dV * s.dV;
+    if (wants_jacobian(out)) add_prism_jacobian(m, e, s, paper, out);
   }
   if (out.energy) *out.energy += energy;
 }
@@ -321,91 +361,106 @@ void add_restoration_forces(const Model& m, const Eigen::VectorXd& x, ForceOutpu
   if (out.energy) *out.energy += energy;
 }
 
+namespace {
+
+// A muscle's loads on its nodes at activation force Fk: toward its point (or the line through it)
+// or along fixed directions.
+void add_muscle_loads(const Model& m, const Eigen::VectorXd& x, const MuscleLoad& mu, double Fk,
+                      ForceOutput out, double& energy) {
+  // An origin on the mandible moves with the jaw: its point and directions with the carrier.
+  Vec3 point = mu.point;
+  Mat3 turn = Mat3::Identity();
+  const bool carried = mu.carrier_vertex >= 0 && !m.carrier.empty();
+  if (carried) {
+    point = carried_point(m, x, mu.carrier_vertex, mu.point);
+    turn = carrier_rotation(m, x, mu.carrier_vertex);
+  }
+  for (std::size_t q = 0; q < mu.nodes.size(); ++q) {
+    const int i = mu.nodes[q];
+    const double a = Fk * mu.weights[q];
+    if (mu.toward_point) {
+      // Toward the point, or toward the line through it along the axis: r is the offset
+      // across the axis (P r, P = I - axis axis^T), E = a (c |P r| - p axis.x) with
+      // c = sqrt(1 - p^2), so f = a (c d + p axis) and df/dx = -(a c / |P r|)(P - d d^T).
+      const bool along = mu.axis.squaredNorm() > 0;
+      Vec3 r = point - node(x, i);
+      if (along) r -= r.dot(mu.axis) * mu.axis;
+      const double len = r.norm();
+      if (len < 1e-9) continue;
+      const Vec3 d = r / len;
+      const double p = along ? mu.protrusion : 0.0;
+      const double c = std::sqrt(1 - p * p);
+      out.force->segment<3>(3 * i) += a * (c * d + p * mu.axis);
+      energy += a * (c * len - p * mu.axis.dot(node(x, i)));
+      if (wants_jacobian(out)) {
+        Mat3 P = Mat3::Identity();
+        if (along) P -= mu.axis * mu.axis.transpose();
+        add_block(out, i, i, -(a * c / len) * (P - d * d.transpose()));
+      }
+    } else {
+      const Vec3 dir = carried ? Vec3(turn * mu.directions[q]) : mu.directions[q];
+      out.force->segment<3>(3 * i) += a * dir;
+      energy -= a * dir.dot(node(x, i));
+    }
+  }
+}
+
+// Fibre segments under tension T f(l / l0), f the ascending limb of the active force-length
+// curve (DynamicsOptions::fibre_active_range w): f = 1 - ((1 - s) / w)^2 for s = l / l0 in
+// (1 - w, 1), 1 above, 0 below. E = T l0 P(s) with P' = f: P = w (2/3 - a + a^3 / 3),
+// a = (1 - s) / w, below the rest length, P = 2w/3 + s - 1 above; with w = 0, E = T l.
+// f_i = -T f u, f_j = T f u (u from j to i), and
+// df_i/dx_i = -(T f' / l0) u u^T - (T f / l)(I - u u^T), both parts definite (f' >= 0).
+void add_fibre_segments(const Model& m, const Eigen::VectorXd& x, const MuscleLoad& mu, double Fk,
+                        ForceOutput out, double& energy) {
+  const double w = m.options().fibre_active_range;
+  for (std::size_t q = 0; q < mu.segments.size(); ++q) {
+    const auto [i, j] = mu.segments[q];
+    const double T = Fk * mu.segment_weights[q];
+    const Vec3 d = node(x, i) - node(x, j);
+    const double l = d.norm();
+    if (l < 1e-12 || T == 0) continue;
+    double fl = 1, dfl = 0, l0 = 0;  // f, df/ds
+    if (w > 0) {
+      l0 = (m.tissue().rest[i] - m.tissue().rest[j]).norm();
+      const double s = l / l0, a = (1 - s) / w;
+      if (s <= 1 - w) continue;  // no active tension, no energy
+      if (s < 1) {
+        fl = 1 - a * a;
+        dfl = 2 * a / w;
+        energy += T * l0 * w * (2.0 / 3.0 - a + a * a * a / 3);
+      } else {
+        energy += T * l0 * (2 * w / 3 + s - 1);
+      }
+    } else {
+      energy += T * l;
+    }
+    const Vec3 u = d / l;
+    out.force->segment<3>(3 * i) -= T * fl * u;
+    out.force->segment<3>(3 * j) += T * fl * u;
+    if (wants_jacobian(out)) {
+      const Mat3 uu = u * u.transpose();
+      Mat3 H = (T * fl / l) * (Mat3::Identity() - uu);
+      if (dfl > 0) H += (T * dfl / l0) * uu;
+      add_block(out, i, i, -H);
+      add_block(out, j, j, -H);
+      add_block(out, i, j, H);
+      add_block(out, j, i, H);
+    }
+  }
+}
+
+}  // namespace
+
 void add_muscle_forces(const Model& m, const Eigen::VectorXd& x, const std::vector<double>& F,
                        ForceOutput out) {
   const auto& muscles = m.muscles();
   double energy = 0;
   for (std::size_t k = 0; k < muscles.size(); ++k) {
-    const MuscleLoad& mu = muscles[k];
     const double Fk = k < F.size() ? F[k] : 0.0;
     if (Fk == 0) continue;
-    // An origin on the mandible moves with the jaw: its point and directions with the carrier.
-    Vec3 point = mu.point;
-    Mat3 turn = Mat3::Identity();
-    const bool carried = mu.carrier_vertex >= 0 && !m.carrier.empty();
-    if (carried) {
-      point = carried_point(m, x, mu.carrier_vertex, mu.point);
-      turn = carrier_rotation(m, x, mu.carrier_vertex);
-    }
-    for (std::size_t q = 0; q < mu.nodes.size(); ++q) {
-      const int i = mu.nodes[q];
-      const double a = Fk * mu.weights[q];
-      if (mu.toward_point) {
-        // Toward the point, or toward the line through it along the axis: r is the offset
-        // across the axis (P r, P = I - axis axis^T), E = a (c |P r| - p axis.x) with
-        // c = sqrt(1 - p^2), so f = a (c d + p axis) and df/dx = -(a c / |P r|)(P - d d^T).
-        const bool along = mu.axis.squaredNorm() > 0;
-        Vec3 r = point - node(x, i);
-        if (along) r -= r.dot(mu.axis) * mu.axis;
-        const double len = r.norm();
-        if (len < 1e-9) continue;
-        const Vec3 d = r / len;
-        const double p = along ? mu.protrusion : 0.0;
-        const double c = std::sqrt(1 - p * p);
-        out.force->segment<3>(3 * i) += a * (c * d + p * mu.axis);
-        energy += a * (c * len - p * mu.axis.dot(node(x, i)));
-        if (wants_jacobian(out)) {
-          Mat3 P = Mat3::Identity();
-          if (along) P -= mu.axis * mu.axis.transpose();
-          add_block(out, i, i, -(a * c / len) * (P - d * d.transpose()));
-        }
-      } else {
-        const Vec3 dir = carried ? Vec3(turn * mu.directions[q]) : mu.directions[q];
-        out.force->segment<3>(3 * i) += a * dir;
-        energy -= a * dir.dot(node(x, i));
-      }
-    }
-    // Fibre segments under tension T f(l / l0), f the ascending limb of the active force-length
-    // curve (DynamicsOptions::fibre_active_range w): f = 1 - ((1 - s) / w)^2 for s = l / l0 in
-    // (1 - w, 1), 1 above, 0 below. E = T l0 P(s) with P' = f: P = w (2/3 - a + a^3 / 3),
-    // a = (1 - s) / w, below the rest length, P = 2w/3 + s - 1 above; with w = 0, E = T l.
-    // f_i = -T f u, f_j = T f u (u from j to i), and
-    // df_i/dx_i = -(T f' / l0) u u^T - (T f / l)(I - u u^T), both parts definite (f' >= 0).
-    const double w = m.options().fibre_active_range;
-    for (std::size_t q = 0; q < mu.segments.size(); ++q) {
-      const auto [i, j] = mu.segments[q];
-      const double T = Fk * mu.segment_weights[q];
-      const Vec3 d = node(x, i) - node(x, j);
-      const double l = d.norm();
-      if (l < 1e-12 || T == 0) continue;
-      double fl = 1, dfl = 0, l0 = 0;  // f, df/ds
-      if (w > 0) {
-        l0 = (m.tissue().rest[i] - m.tissue().rest[j]).norm();
-        const double s = l / l0, a = (1 - s) / w;
-        if (s <= 1 - w) continue;  // no active tension, no energy
-        if (s < 1) {
-          fl = 1 - a * a;
-          dfl = 2 * a / w;
-          energy += T * l0 * w * (2.0 / 3.0 - a + a * a * a / 3);
-        } else {
-          energy += T * l0 * (2 * w / 3 + s - 1);
-        }
-      } else {
-        energy += T * l;
-      }
-      const Vec3 u = d / l;
-      out.force->segment<3>(3 * i) -= T * fl * u;
-      out.force->segment<3>(3 * j) += T * fl * u;
-      if (wants_jacobian(out)) {
-        const Mat3 uu = u * u.transpose();
-        Mat3 H = (T * fl / l) * (Mat3::Identity() - uu);
-        if (dfl > 0) H += (T * dfl / l0) * uu;
-        add_block(out, i, i, -H);
-        add_block(out, j, j, -H);
-        add_block(out, i, j, H);
-        add_block(out, j, i, H);
-      }
-    }
+    add_muscle_loads(m, x, muscles[k], Fk, out, energy);
+    add_fibre_segments(m, x, muscles[k], Fk, out, energy);
   }
   if (out.energy) *out.energy += energy;
 }

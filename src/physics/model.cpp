@@ -41,15 +41,8 @@ void check(bool ok, const char* field, double value, const char* why) {
     throw Error(s.str());
   }
 }
-}  // namespace
 
-Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscles,
-             DynamicsOptions options, std::shared_ptr<const Teeth> teeth)
-    : tissue_(std::move(tissue)),
-      muscles_(std::move(muscles)),
-      options_(options),
-      teeth_(teeth && options.teeth ? std::move(teeth) : std::make_shared<const Teeth>()) {
-  const DynamicsOptions& o = options_;
+void check_options(const DynamicsOptions& o) {
   check(o.time_step_s > 0 && std::isfinite(o.time_step_s), "time_step_s", o.time_step_s,
         "must be > 0");
   check(o.volume_modulus_pa >= 0, "volume_modulus_pa", o.volume_modulus_pa, "must be >= 0");
@@ -76,9 +69,11 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
         "must be > 0");
   check(o.contact_cache_bytes > 0 && std::isfinite(o.contact_cache_bytes), "contact_cache_bytes",
         o.contact_cache_bytes, "must be > 0");
-  const Tissue& t = *tissue_;
+}
+
+void check_muscles(const std::vector<MuscleLoad>& muscles, const Tissue& t) {
   const int N = t.num_nodes();
-  for (const auto& mu : muscles_) {
+  for (const auto& mu : muscles) {
     if (mu.nodes.size() != mu.weights.size() ||
         (!mu.toward_point && mu.directions.size() != mu.nodes.size())) {
       throw Error("muscle " + mu.name + ": nodes, weights and directions differ in length");
@@ -114,7 +109,33 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
             "must be >= 0");
     }
   }
-  // Volume terms per prism.
+}
+
+}  // namespace
+
+Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscles,
+             DynamicsOptions options, std::shared_ptr<const Teeth> teeth)
+    : tissue_(std::move(tissue)),
+      muscles_(std::move(muscles)),
+      options_(options),
+      teeth_(teeth && options.teeth ? std::move(teeth) : std::make_shared<const Teeth>()) {
+  check_options(options_);
+  check_muscles(muscles_, *tissue_);
+  init_volume_terms();
+  init_nodes();
+  init_lip_seams();
+  if (options_.lip_contact) add_inner_lip_rows();
+  init_incidence();
+  init_lip_stiffness();
+  init_lip_bending();
+  init_jaw();
+  init_skull_stiffness();
+}
+
+// Volume terms per prism.
+void Model::init_volume_terms() {
+  const DynamicsOptions& o = options_;
+  const Tissue& t = *tissue_;
   const std::size_t P = t.prisms.size();
   k1.assign(P, 0.0);
   k2.assign(P, 0.0);
@@ -141,6 +162,13 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
     k2[e] = o.shape_modulus_pa * std::cbrt(pr.rest_volume) / 6.0;
     k1_energy[e] = o.volume_modulus_pa / pr.rest_volume;
   }
+}
+
+// Restoration, the free nodes and their indices, and the nodes with bone or teeth beneath.
+void Model::init_nodes() {
+  const DynamicsOptions& o = options_;
+  const Tissue& t = *tissue_;
+  const int N = t.num_nodes();
   restoration.resize(N);
   for (int i = 0; i < N; ++i) restoration[i] = o.restoration_per_kg * t.mass[i];
   free_index.assign(N, -1);
@@ -159,7 +187,11 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   teeth_row = teeth_contact_rows(t, *teeth_);
   for (int i = 0; i < N; ++i)
     if (teeth_row[i] >= 0) has_skull[i] = 1;
-  // Lip seam pairs: normal from the lower lip's side to the upper lip's side at rest.
+}
+
+// Lip seam pairs: normal from the lower lip's side to the upper lip's side at rest.
+void Model::init_lip_seams() {
+  const Tissue& t = *tissue_;
   for (const auto& [u, l] : t.face.seam_pairs) {
     auto side_centre = [&](int v) {
       Vec3 c = Vec3::Zero();
@@ -177,48 +209,54 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
     lip_pairs.emplace_back(u, l);
     lip_normal.push_back(nrm.normalized());
   }
-  // The next rows of the inner lips: from each seam pair outward, the upper vertex's nearest
-  // neighbour on the upper lip against the lower vertex's nearest on the lower lip, kLipRows
-  // rows deep. They may close up to the seam but not cross it, so the lips cannot slide through
-  // each other when pressed together (kiss).
-  if (o.lip_contact) {
-    constexpr int kLipRows = 3;
-    std::vector<std::uint8_t> used(t.n, 0);
-    for (const auto& [u, l] : t.face.seam_pairs) used[u] = used[l] = 1;
-    const std::size_t seams = lip_pairs.size();
-    std::vector<std::pair<int, int>> front(lip_pairs.begin(), lip_pairs.end());
-    for (int row = 1; row <= kLipRows; ++row) {
-      for (std::size_t k = 0; k < seams; ++k) {
-        const auto [u, l] = front[k];
-        if (u < 0) continue;
-        const Vec3 n = lip_normal[k];
-        auto nearest = [&](int v, double side) {
-          int best = -1;
-          double bd = std::numeric_limits<double>::infinity();
-          for (int w : t.topology.neighbours[v]) {
-            if (used[w] || side * (t.rest[w] - t.rest[v]).dot(n) <= 0) continue;
-            const double d = (t.rest[w] - t.rest[v]).squaredNorm();
-            if (d < bd) {
-              bd = d;
-              best = w;
-            }
+}
+
+// The next rows of the inner lips: from each seam pair outward, the upper vertex's nearest
+// neighbour on the upper lip against the lower vertex's nearest on the lower lip, kLipRows
+// rows deep. They may close up to the seam but not cross it, so the lips cannot slide through
+// each other when pressed together (kiss).
+void Model::add_inner_lip_rows() {
+  const Tissue& t = *tissue_;
+  constexpr int kLipRows = 3;
+  std::vector<std::uint8_t> used(t.n, 0);
+  for (const auto& [u, l] : t.face.seam_pairs) used[u] = used[l] = 1;
+  const std::size_t seams = lip_pairs.size();
+  std::vector<std::pair<int, int>> front(lip_pairs.begin(), lip_pairs.end());
+  for (int row = 1; row <= kLipRows; ++row) {
+    for (std::size_t k = 0; k < seams; ++k) {
+      const auto [u, l] = front[k];
+      if (u < 0) continue;
+      const Vec3 n = lip_normal[k];
+      auto nearest = [&](int v, double side) {
+        int best = -1;
+        double bd = std::numeric_limits<double>::infinity();
+        for (int w : t.topology.neighbours[v]) {
+          if (used[w] || side * (t.rest[w] - t.rest[v]).dot(n) <= 0) continue;
+          const double d = (t.rest[w] - t.rest[v]).squaredNorm();
+          if (d < bd) {
+            bd = d;
+            best = w;
           }
-          return best;
-        };
-        const int a = nearest(u, 1.0), b = nearest(l, -1.0);
-        front[k] = {a, b};
-        if (a < 0 || b < 0) {
-          front[k] = {-1, -1};
-          continue;
         }
-        used[a] = used[b] = 1;
-        lip_pairs.emplace_back(a, b);
-        lip_normal.push_back(n);
+        return best;
+      };
+      const int a = nearest(u, 1.0), b = nearest(l, -1.0);
+      front[k] = {a, b};
+      if (a < 0 || b < 0) {
+        front[k] = {-1, -1};
+        continue;
       }
+      used[a] = used[b] = 1;
+      lip_pairs.emplace_back(a, b);
+      lip_normal.push_back(n);
     }
   }
-  lip_stiffness.assign(lip_pairs.size(), 0.0);
-  // Spring incidence.
+}
+
+// Spring incidence: per node, the springs at it (CSR), and which end of each it is.
+void Model::init_incidence() {
+  const Tissue& t = *tissue_;
+  const int N = t.num_nodes();
   incidence_start.assign(N + 1, 0);
   for (const auto& s : t.springs) {
     ++incidence_start[s.i + 1];
@@ -234,6 +272,14 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
     incidence_oriented[fill[t.springs[k].j]] = ~k;
     incidence_spring[fill[t.springs[k].j]++] = k;
   }
+}
+
+// Lip contact stiffness: the mean skin-edge stiffness at the pair's nodes, times the factor;
+// the seam ties from it.
+void Model::init_lip_stiffness() {
+  const DynamicsOptions& o = options_;
+  const Tissue& t = *tissue_;
+  lip_stiffness.assign(lip_pairs.size(), 0.0);
   for (std::size_t k = 0; k < lip_pairs.size(); ++k) {
     double sum = 0;
     int cnt = 0;
@@ -252,69 +298,83 @@ Model::Model(std::shared_ptr<const Tissue> tissue, std::vector<MuscleLoad> muscl
   lip_tie_stiffness.assign(lip_seam_pairs, 0.0);
   for (std::size_t k = 0; k < lip_seam_pairs; ++k)
     lip_tie_stiffness[k] = o.lip_tie_factor * lip_stiffness[k] / o.lip_contact_factor;
+}
 
-  // Lip bending stencils: the umbrella Laplacian of each red-lip vertex, on the skin and the
-  // fascia, except around the inner mouth corners; a vertex on the mouth opening (the seam copies)
-  // takes its two neighbours along the opening instead (the lip line's own curvature).
-  if (o.lip_bending_factor > 0 && t.face.lip.size() == static_cast<std::size_t>(t.n)) {
-    const Topology& topo = t.topology;
-    auto boundary_edge = [&](int a, int b) {
-      const Edge e{std::min(a, b), std::max(a, b)};
-      const auto it = std::lower_bound(topo.edges.begin(), topo.edges.end(), e);
-      return it != topo.edges.end() && *it == e &&
-             topo.edge_tri_count[it - topo.edges.begin()] == 1;
-    };
-    std::vector<int> corners;  // the inner mouth corners: shared by both lips, on the opening
-    for (int v = 0; v < t.n; ++v)
-      if (t.face.lip[v] == LipPart::Corner && topo.on_boundary[v]) corners.push_back(v);
-    for (const Surface surf : {Surface::Skin, Surface::Fascia}) {
-      const SpringKind edge_kind =
-          surf == Surface::Skin ? SpringKind::SkinEdge : SpringKind::FasciaEdge;
-      for (int v = 0; v < t.n; ++v) {
-        if (t.face.lip[v] == LipPart::None) continue;
-        bool commissure = false;
-        for (int c : corners)
-          commissure |= (t.rest[v] - t.rest[c]).norm() < o.lip_bending_corner_radius_m;
-        if (commissure) continue;
-        std::vector<int> ring;
-        if (topo.on_boundary[v]) {
-          for (int w : topo.neighbours[v])
-            if (boundary_edge(v, w)) ring.push_back(w);
-          if (ring.size() != 2) continue;  // not on a simple boundary curve
-        } else {
-          ring = topo.neighbours[v];
-        }
-        if (ring.empty()) continue;
-        const int centre = t.node(surf, v);
-        double sum = 0;
-        int cnt = 0;
-        for (int e = incidence_start[centre]; e < incidence_start[centre + 1]; ++e) {
-          const Spring& sp = t.springs[incidence_spring[e]];
-          if (sp.kind == edge_kind) {
-            sum += sp.stiffness;
-            ++cnt;
-          }
-        }
-        if (cnt == 0) continue;
-        const double w = 1.0 / static_cast<double>(ring.size());
-        Vec3 rest = -t.rest[centre];
-        bend_node.push_back(centre);
-        bend_coef.push_back(-1.0);
-        for (int q : ring) {
-          const int nq = t.node(surf, q);
-          bend_node.push_back(nq);
-          bend_coef.push_back(w);
-          rest += w * t.rest[nq];
-        }
-        bend_start.push_back(static_cast<int>(bend_node.size()));
-        bend_rest.push_back(rest);
-        bend_stiffness.push_back(o.lip_bending_factor * sum / cnt);
+// Lip bending stencils: the umbrella Laplacian of each red-lip vertex, on the skin and the
+// fascia, except around the inner mouth corners; a vertex on the mouth opening (the seam copies)
+// takes its two neighbours along the opening instead (the lip line's own curvature).
+void Model::init_lip_bending() {
+  const DynamicsOptions& o = options_;
+  const Tissue& t = *tissue_;
+  if (!(o.lip_bending_factor > 0 && t.face.lip.size() == static_cast<std::size_t>(t.n))) return;
+  const Topology& topo = t.topology;
+  auto boundary_edge = [&](int a, int b) {
+    const Edge e{std::min(a, b), std::max(a, b)};
+    const auto it = std::lower_bound(topo.edges.begin(), topo.edges.end(), e);
+    return it != topo.edges.end() && *it == e && topo.edge_tri_count[it - topo.edges.begin()] == 1;
+  };
+  std::vector<int> corners;  // the inner mouth corners: shared by both lips, on the opening
+  for (int v = 0; v < t.n; ++v)
+    if (t.face.lip[v] == LipPart::Corner && topo.on_boundary[v]) corners.push_back(v);
+  for (const Surface surf : {Surface::Skin, Surface::Fascia}) {
+    for (int v = 0; v < t.n; ++v) {
+      if (t.face.lip[v] == LipPart::None) continue;
+      bool commissure = false;
+      for (int c : corners)
+        commissure |= (t.rest[v] - t.rest[c]).norm() < o.lip_bending_corner_radius_m;
+      if (commissure) continue;
+      std::vector<int> ring;
+      if (topo.on_boundary[v]) {
+        for (int w : topo.neighbours[v])
+          if (boundary_edge(v, w)) ring.push_back(w);
+        if (ring.size() != 2) continue;  // not on a simple boundary curve
+      } else {
+        ring = topo.neighbours[v];
       }
+      if (!ring.empty()) add_bend_stencil(surf, v, ring);
     }
   }
+}
 
+// The stencil of vertex v on surface `surf` over `ring`, its stiffness the factor times the mean
+// stiffness of the surface's edge springs at the node (none where it has no such spring).
+void Model::add_bend_stencil(Surface surf, int v, const std::vector<int>& ring) {
+  const Tissue& t = *tissue_;
+  const SpringKind edge_kind =
+      surf == Surface::Skin ? SpringKind::SkinEdge : SpringKind::FasciaEdge;
+  const int centre = t.node(surf, v);
+  double sum = 0;
+  int cnt = 0;
+  for (int e = incidence_start[centre]; e < incidence_start[centre + 1]; ++e) {
+    const Spring& sp = t.springs[incidence_spring[e]];
+    if (sp.kind == edge_kind) {
+      sum += sp.stiffness;
+      ++cnt;
+    }
+  }
+  if (cnt == 0) return;
+  const double w = 1.0 / static_cast<double>(ring.size());
+  Vec3 rest = -t.rest[centre];
+  bend_node.push_back(centre);
+  bend_coef.push_back(-1.0);
+  for (int q : ring) {
+    const int nq = t.node(surf, q);
+    bend_node.push_back(nq);
+    bend_coef.push_back(w);
+    rest += w * t.rest[nq];
+  }
+  bend_start.push_back(static_cast<int>(bend_node.size()));
+  bend_rest.push_back(rest);
+  bend_stiffness.push_back(options_.lip_bending_factor * sum / cnt);
+}
+
+// Skull contact stiffness of the nodes with bone beneath: the factor times the sum of their
+// springs' stiffness.
+void Model::init_skull_stiffness() {
+  const DynamicsOptions& o = options_;
+  const Tissue& t = *tissue_;
+  const int N = t.num_nodes();
   skull_stiffness.assign(N, 0.0);
-  init_jaw();
   for (int i = 0; i < N; ++i) {
     if (!has_skull[i]) continue;
     double sum = 0;
@@ -342,9 +402,62 @@ void JawMotion::transform(double angle_rad, double w, Mat3& rotation, Vec3& tran
   translation = pivot_m - rotation * pivot_m + (w * glide) * glide_direction;
 }
 
+namespace {
+
+bool held_bone(const Tissue& t, int v) { return t.fixed[t.node(Surface::Bone, v)] != 0; }
+
+// Carriers: a held bone vertex carries itself; the free bone of the lip ring takes the nearest
+// held one along the skin's edges (so the upper lip, across the slit, never takes the lower
+// jaw); ties go to the lower vertex index, so the choice is deterministic.
+std::vector<int> nearest_held_bone(const Tissue& t) {
+  const int n = t.n;
+  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
+  std::vector<int> source(n, -1);
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  for (int v = 0; v < n; ++v) {
+    if (!held_bone(t, v)) continue;
+    dist[v] = 0;
+    source[v] = v;
+    queue.push({0.0, v});
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > dist[v]) continue;
+    for (int w : t.topology.neighbours[v]) {
+      const double nd = d + (t.rest[w] - t.rest[v]).norm();
+      if (nd < dist[w] || (nd == dist[w] && source[v] < source[w])) {
+        dist[w] = nd;
+        source[w] = source[v];
+        queue.push({nd, w});
+      }
+    }
+  }
+  return source;
+}
+
+}  // namespace
+
 void Model::init_jaw() {
+  find_jaw_channel();
+  if (jaw_channel < 0) return;
+  const JawMotion& j = *muscles_[jaw_channel].jaw;
   const Tissue& t = *tissue_;
   const int N = t.num_nodes();
+  jaw_weight.assign(N, 0.0);
+  for (int i = 0; i < N; ++i) {
+    if (!t.fixed[i]) continue;
+    const double w = j.weight(t.rest[i]);
+    if (w <= 0) continue;
+    jaw_weight[i] = w;
+    jaw_prescribed.push_back(i);
+  }
+  init_carriers(j, nearest_held_bone(t));
+}
+
+// The jaw channel, at most one, its motion checked.
+void Model::find_jaw_channel() {
   for (std::size_t k = 0; k < muscles_.size(); ++k) {
     const MuscleLoad& mu = muscles_[k];
     if (!mu.jaw) continue;
@@ -367,44 +480,14 @@ void Model::init_jaw() {
           j.boundary_normal.norm(), "must be 1");
     jaw_channel = static_cast<int>(k);
   }
-  if (jaw_channel < 0) return;
-  const JawMotion& j = *muscles_[jaw_channel].jaw;
-  jaw_weight.assign(N, 0.0);
-  for (int i = 0; i < N; ++i) {
-    if (!t.fixed[i]) continue;
-    const double w = j.weight(t.rest[i]);
-    if (w <= 0) continue;
-    jaw_weight[i] = w;
-    jaw_prescribed.push_back(i);
-  }
-  // Carriers: a held bone vertex carries itself; the free bone of the lip ring takes the nearest
-  // held one along the skin's edges (so the upper lip, across the slit, never takes the lower
-  // jaw); ties go to the lower vertex index, so the choice is deterministic.
+}
+
+// Per skin vertex, the held bone vertex that carries its bone (`source`, -1: none) and the frame
+// of held neighbours whose rotation it follows.
+void Model::init_carriers(const JawMotion& j, const std::vector<int>& source) {
+  const Tissue& t = *tissue_;
   const int n = t.n;
-  auto held = [&](int v) { return t.fixed[t.node(Surface::Bone, v)] != 0; };
-  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
-  std::vector<int> source(n, -1);
-  using Item = std::pair<double, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
-  for (int v = 0; v < n; ++v) {
-    if (!held(v)) continue;
-    dist[v] = 0;
-    source[v] = v;
-    queue.push({0.0, v});
-  }
-  while (!queue.empty()) {
-    const auto [d, v] = queue.top();
-    queue.pop();
-    if (d > dist[v]) continue;
-    for (int w : t.topology.neighbours[v]) {
-      const double nd = d + (t.rest[w] - t.rest[v]).norm();
-      if (nd < dist[w] || (nd == dist[w] && source[v] < source[w])) {
-        dist[w] = nd;
-        source[w] = source[v];
-        queue.push({nd, w});
-      }
-    }
-  }
+  auto held = [&](int v) { return held_bone(t, v); };
   carrier.assign(n, -1);
   carrier_frame.assign(n, {-1, -1, -1});
   carrier_rest_frame.assign(n, Mat3::Identity());

@@ -226,10 +226,15 @@ struct Simulator::Impl {
   struct Llt : Eigen::CholmodSupernodalLLT<SpMat, Eigen::Lower> {
     [[nodiscard]] const cholmod_factor& factor() const { return *this->m_cholmodFactor; }
   };
-  Llt llt, llt_static;
-  // The tangent matrix of the constant-matrix steps redone (DynamicsOptions::
-  // tangent_fallback_residual_n), apart from the constant factor in `llt` that the others reuse.
-  Llt llt_tangent;
+  // A factor and whether its pattern is analysed (the ordering is chosen once per pattern).
+  struct Factor {
+    Llt llt;
+    bool analysed = false;
+  };
+  // Backward Euler's and the static solve's factors, and that of the constant-matrix steps redone
+  // with the tangent matrix (DynamicsOptions::tangent_fallback_residual_n), kept apart from the
+  // constant factor that the other steps reuse.
+  Factor implicit, static_solve, tangent;
   // The constant matrix's factor in single precision: its back-substitutions, bound by memory
   // traffic, read half the bytes (supernodal_solve.hpp).
   SupernodalSolve<float> fast;
@@ -239,12 +244,15 @@ struct Simulator::Impl {
   // (Woodbury), so the factor holds no contact stiffness.
   ContactVectors contact;
   bool factored = false;
-  bool analysed = false, analysed_static = false, analysed_tangent = false;
   // The factor of a solve: the static one, a tangent redo's, or backward Euler's.
-  Llt& factor_for(bool inertia, bool tangent_redo) {
-    return !inertia ? llt_static : tangent_redo ? llt_tangent : llt;
+  Factor& factor_for(bool inertia, bool tangent_redo) {
+    return !inertia ? static_solve : tangent_redo ? tangent : implicit;
   }
   double factored_h = 0;
+
+  void assemble_jacobians(const SolveContext& ctx, const Eigen::VectorXd& x_at,
+                          const std::vector<double>& F);
+  static void factorize(Factor& factor, const SpMat& A, std::int64_t step, double time_s);
 };
 
 Simulator::Simulator(std::shared_ptr<const Model> model)
@@ -401,16 +409,10 @@ StepStats Simulator::step(State& state, const Controls& controls) {
   const DynamicsOptions& o = m.options();
   check_controls(m, controls);
   if (o.integrator == Integrator::Static) return solve_static(state, controls);
-  const SolveContext c(m, false, profile_);
-  const Tissue& t = m.tissue();
-  const int N = t.num_nodes();
   const double h = o.time_step_s;
   State next = state;
   next.step = state.step + 1;
   next.time_s = state.time_s + h;
-  StepStats stats;
-  std::vector<double> F0(m.muscles().size());
-  for (std::size_t k = 0; k < F0.size(); ++k) F0[k] = state.muscle[k].force_n;
   std::vector<double> F1;
   {
     Timer tm(profile_.muscles_s);
@@ -418,6 +420,27 @@ StepStats Simulator::step(State& state, const Controls& controls) {
   }
   // The prescribed jaw nodes at the jaw of the step's end (the solves leave held nodes as given).
   place_jaw(m, jaw_opening(m, next), next.x);
+  const StepStats stats = o.integrator == Integrator::BackwardEuler
+                              ? implicit_step(state, next, F1)
+                              : explicit_step(state, next, controls, F1);
+  check_state(m, state, next, profile_.checks_s);
+  ++profile_.steps;
+  state = std::move(next);
+  return stats;
+}
+
+// Symplectic Euler or RK4 from `state` to `next`, the muscle forces F1 at the step's end; the
+// constraints projected after.
+StepStats Simulator::explicit_step(const State& state, State& next, const Controls& controls,
+                                   const std::vector<double>& F1) {
+  const Model& m = *model_;
+  const DynamicsOptions& o = m.options();
+  const SolveContext c(m, false, profile_);
+  const Tissue& t = m.tissue();
+  const int N = t.num_nodes();
+  const double h = o.time_step_s;
+  std::vector<double> F0(m.muscles().size());
+  for (std::size_t k = 0; k < F0.size(); ++k) F0[k] = state.muscle[k].force_n;
   Eigen::VectorXd f(3 * N);
   auto accel = [&](const Eigen::VectorXd& x, const Eigen::VectorXd& v, const std::vector<double>& F,
                    Eigen::VectorXd& a) {
@@ -435,16 +458,12 @@ StepStats Simulator::step(State& state, const Controls& controls) {
     for (int i = 0; i < N; ++i)
       if (!t.fixed[i]) a.segment<3>(3 * i) = f.segment<3>(3 * i) / t.mass[i];
   };
-
   if (o.integrator == Integrator::SymplecticEuler) {
     Eigen::VectorXd a;
     accel(state.x, state.v, F0, a);
     next.v = state.v + h * a;
     next.x = state.x + h * next.v;
-    place_jaw(m, jaw_opening(m, next), next.x);
-    Timer tm(profile_.constraints_s);
-    stats.constrained = project_constraints(m, next.x, &next.v);
-  } else if (o.integrator == Integrator::RK4) {
+  } else {
     // Muscle forces at the stage times from the exact solution of (6).
     std::vector<double> Fh(F0.size());
     for (std::size_t k = 0; k < F0.size(); ++k) {
@@ -463,33 +482,37 @@ StepStats Simulator::step(State& state, const Controls& controls) {
     accel(x0 + h * v2, v3, F1, a4);
     next.x = x0 + (h / 6.0) * (v0 + 2 * v1 + 2 * v2 + v3);
     next.v = v0 + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4);
-    place_jaw(m, jaw_opening(m, next), next.x);
+  }
+  place_jaw(m, jaw_opening(m, next), next.x);
+  StepStats stats;
+  {
     Timer tm(profile_.constraints_s);
     stats.constrained = project_constraints(m, next.x, &next.v);
-  } else {  // BackwardEuler: minimise the incremental potential
-    const Eigen::VectorXd x_start = next.x;
-    stats = minimize(state, next, F1, h, true);
-    // A constant-matrix step that ends far from its equilibrium is solved again with the tangent
-    // matrix: its error would otherwise enter the next step's start through the velocity, and
-    // under sustained fast loading grow step by step into a blow-up.
-    const double redo_n = o.tangent_fallback_residual_n;
-    if (o.system_matrix == SystemMatrix::Constant && redo_n > 0 && stats.residual_n > redo_n) {
-      next.x = x_start;
-      const StepStats constant_try = stats;
-      stats = minimize(state, next, F1, h, true, true);
-      stats.iterations += constant_try.iterations;
-      stats.factorizations += constant_try.factorizations;
-      stats.tangent_redo = true;
-      ++profile_.tangent_redos;
-    }
   }
-  if (o.integrator != Integrator::BackwardEuler) {
-    for (int i : m.jaw_prescribed)  // the jaw's own velocity over the step
-      next.v.segment<3>(3 * i) = (next.x.segment<3>(3 * i) - state.x.segment<3>(3 * i)) / h;
+  for (int i : m.jaw_prescribed)  // the jaw's own velocity over the step
+    next.v.segment<3>(3 * i) = (next.x.segment<3>(3 * i) - state.x.segment<3>(3 * i)) / h;
+  return stats;
+}
+
+// Backward Euler from `state` to `next`: the incremental potential minimised. A constant-matrix
+// step that ends far from its equilibrium is solved again with the tangent matrix: its error would
+// otherwise enter the next step's start through the velocity, and under sustained fast loading
+// grow step by step into a blow-up.
+StepStats Simulator::implicit_step(const State& state, State& next, const std::vector<double>& F1) {
+  const DynamicsOptions& o = model_->options();
+  const double h = o.time_step_s;
+  const Eigen::VectorXd x_start = next.x;
+  StepStats stats = minimize(state, next, F1, h, true);
+  const double redo_n = o.tangent_fallback_residual_n;
+  if (o.system_matrix == SystemMatrix::Constant && redo_n > 0 && stats.residual_n > redo_n) {
+    next.x = x_start;
+    const StepStats constant_try = stats;
+    stats = minimize(state, next, F1, h, true, true);
+    stats.iterations += constant_try.iterations;
+    stats.factorizations += constant_try.factorizations;
+    stats.tangent_redo = true;
+    ++profile_.tangent_redos;
   }
-  check_state(m, state, next, profile_.checks_s);
-  ++profile_.steps;
-  state = std::move(next);
   return stats;
 }
 
@@ -527,63 +550,52 @@ StepStats Simulator::solve_static(State& state, const Controls& controls) {
 
 // The system matrix of `minimize` at `x_at` (with the constant matrix: at rest, whatever x_at),
 // assembled and factorised; `reg` is the static solve's Levenberg-Marquardt term [1/s^2].
-void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<double>& F, double h,
-                              bool inertia, double reg, std::int64_t step, double time_s,
-                              bool tangent_redo) {
-  const SolveContext ctx(*model_, inertia, profile_, tangent_redo);
+// The stiffness (and, with stiffness damping, the damping) Jacobian blocks at x_at, or at rest for
+// the constant matrix, which leaves the muscles and contacts out (contact: a low-rank update).
+void Simulator::Impl::assemble_jacobians(const SolveContext& ctx, const Eigen::VectorXd& x_at,
+                                         const std::vector<double>& F) {
   const auto& [m, o, t, N, nf, alpha, beta, constant, mass_diag, prof] = ctx;
-  if (!impl_->jx) {
-    impl_->jx = std::make_unique<BlockJacobian>(m);
-    impl_->system = std::make_unique<ReducedMatrix>(m, *impl_->jx);
+  if (!jx) {
+    jx = std::make_unique<BlockJacobian>(m);
+    system = std::make_unique<ReducedMatrix>(m, *jx);
   }
-  BlockJacobian& kx = *impl_->jx;
-  if (beta > 0 && !impl_->jv) impl_->jv = std::make_unique<BlockJacobian>(m);
-  {
-    Timer tm(profile_.forces_s);
-    kx.set_zero();
-    Eigen::VectorXd ftmp = Eigen::VectorXd::Zero(3 * N);
-    ForceOutput out{.force = &ftmp, .definite = true, .isotropic = constant, .blocks = &kx};
-    const Eigen::VectorXd x = constant ? rest_state(m).x : x_at;
-    add_tissue_forces(m, x, out);
-    if (!constant) {  // not in the constant matrix (contact: a low-rank update, below)
-      add_muscle_forces(m, x, F, out);
-      add_lip_contact_forces(m, x, out);
-      add_skull_active_set(m, x, ftmp, kx);
-    }
-    if (beta > 0) {
-      BlockJacobian& kv = *impl_->jv;
-      kv.set_zero();
-      Eigen::VectorXd fd = Eigen::VectorXd::Zero(3 * N);
-      ForceOutput dout{.force = &fd, .definite = true, .blocks = &kv};
-      add_damping_forces(m, x, Eigen::VectorXd::Zero(3 * N), dout);
-      for (int i = 0; i < N; ++i) {  // keep only the stiffness-proportional part
-        const double g = alpha * t.mass[i];
-        if (g != 0) kv.add(i, i, g * Mat3::Identity());
-      }
+  BlockJacobian& kx = *jx;
+  if (beta > 0 && !jv) jv = std::make_unique<BlockJacobian>(m);
+  Timer tm(prof.forces_s);
+  kx.set_zero();
+  Eigen::VectorXd ftmp = Eigen::VectorXd::Zero(3 * N);
+  ForceOutput out{.force = &ftmp, .definite = true, .isotropic = constant, .blocks = &kx};
+  const Eigen::VectorXd x = constant ? rest_state(m).x : x_at;
+  add_tissue_forces(m, x, out);
+  if (!constant) {
+    add_muscle_forces(m, x, F, out);
+    add_lip_contact_forces(m, x, out);
+    add_skull_active_set(m, x, ftmp, kx);
+  }
+  if (beta > 0) {
+    BlockJacobian& kv = *jv;
+    kv.set_zero();
+    Eigen::VectorXd fd = Eigen::VectorXd::Zero(3 * N);
+    ForceOutput dout{.force = &fd, .definite = true, .blocks = &kv};
+    add_damping_forces(m, x, Eigen::VectorXd::Zero(3 * N), dout);
+    for (int i = 0; i < N; ++i) {  // keep only the stiffness-proportional part
+      const double g = alpha * t.mass[i];
+      if (g != 0) kv.add(i, i, g * Mat3::Identity());
     }
   }
-  Eigen::SparseMatrix<double>& A = impl_->system->A;
-  {
-    Timer tm(profile_.assembly_s);
-    // The static solve's Levenberg-Marquardt term: mass x reg, a pseudo-inertia [1/s^2].
-    const Eigen::VectorXd diag = inertia ? Eigen::VectorXd(mass_diag * (1.0 / (h * h) + alpha / h))
-                                         : Eigen::VectorXd(mass_diag * reg);
-    impl_->system->fill(kx, beta > 0 ? impl_->jv.get() : nullptr, inertia ? 1.0 / h : 0.0, diag);
-  }
-  Timer tm(profile_.factorization_s);
-  auto& llt = impl_->factor_for(inertia, tangent_redo);
-  bool& analysed = !inertia       ? impl_->analysed_static
-                   : tangent_redo ? impl_->analysed_tangent
-                                  : impl_->analysed;
-  if (!analysed) {
-    // Fill-reducing ordering: the better of minimum degree (AMD) and nested dissection (which
-    // fills less on the finer faces).
+}
+
+// Factorises A into `factor`, its ordering the better of minimum degree (AMD) and nested
+// dissection (which fills less on the finer faces), chosen on the first use.
+void Simulator::Impl::factorize(Factor& factor, const SpMat& A, std::int64_t step, double time_s) {
+  auto& llt = factor.llt;
+  if (!factor.analysed) {
     llt.cholmod().nmethods = 2;
     llt.cholmod().method[0].ordering = CHOLMOD_AMD;
     llt.cholmod().method[1].ordering = CHOLMOD_NESDIS;
     const CholmodCall call;
     llt.analyzePattern(A);
-    analysed = true;
+    factor.analysed = true;
   }
   {
     const CholmodCall call;
@@ -595,14 +607,32 @@ void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<dou
                               " s): the system matrix is not positive definite",
                           step, time_s, -1);
   }
+}
+
+void Simulator::factor_system(const Eigen::VectorXd& x_at, const std::vector<double>& F, double h,
+                              bool inertia, double reg, std::int64_t step, double time_s,
+                              bool tangent_redo) {
+  const SolveContext ctx(*model_, inertia, profile_, tangent_redo);
+  impl_->assemble_jacobians(ctx, x_at, F);
+  {
+    Timer tm(profile_.assembly_s);
+    // The static solve's Levenberg-Marquardt term: mass x reg, a pseudo-inertia [1/s^2].
+    const Eigen::VectorXd diag =
+        inertia ? Eigen::VectorXd(ctx.mass_diag * (1.0 / (h * h) + ctx.alpha / h))
+                : Eigen::VectorXd(ctx.mass_diag * reg);
+    impl_->system->fill(*impl_->jx, ctx.beta > 0 ? impl_->jv.get() : nullptr,
+                        inertia ? 1.0 / h : 0.0, diag);
+  }
+  Timer tm(profile_.factorization_s);
+  Impl::Factor& factor = impl_->factor_for(inertia, tangent_redo);
+  Impl::factorize(factor, impl_->system->A, step, time_s);
   if (inertia && !tangent_redo) {
     impl_->factored = true;
     impl_->factored_h = h;
   }
-  if (constant) {
-    impl_->fast.assign(llt.factor());
-    impl_->contact.reset(m.lip_pairs.size(), N, static_cast<int>(m.free_nodes.size()),
-                         o.contact_cache_bytes);
+  if (ctx.constant) {
+    impl_->fast.assign(factor.llt.factor());
+    impl_->contact.reset(ctx.m.lip_pairs.size(), ctx.N, ctx.nf, ctx.o.contact_cache_bytes);
   }
   ++profile_.factorizations;
 }
@@ -1055,8 +1085,9 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
        ++it) {
     stats.iterations = it + 1;
     for (int q = 0; q < nf; ++q) rf.segment<3>(3 * q) = cur.r.segment<3>(3 * m.free_nodes[q]);
-    const Eigen::VectorXd dx = direction(ctx, rf, constant && !exact ? &impl_->fast : nullptr,
-                                         impl_->factor_for(inertia, tangent_redo), contacts, cur);
+    const Eigen::VectorXd dx =
+        direction(ctx, rf, constant && !exact ? &impl_->fast : nullptr,
+                  impl_->factor_for(inertia, tangent_redo).llt, contacts, cur);
     stats.step_m = 0;
     for (int q = 0; q < nf; ++q) stats.step_m = std::max(stats.step_m, dx.segment<3>(3 * q).norm());
     // (Not while the static solve's Levenberg-Marquardt term shortens the steps.)

@@ -7,6 +7,93 @@
 
 namespace sabiom {
 
+namespace {
+
+// The elimination tree of the supernodes (a supernode's parent holds its first row below the
+// diagonal block; children come before parents) and the work (entries) of each subtree.
+struct SupernodeTree {
+  std::vector<double> subtree;             // (ns) entries of the supernode and its descendants
+  std::vector<std::vector<int>> children;  // (ns)
+  std::vector<int> roots;
+};
+
+SupernodeTree supernode_tree(int n, int ns, const int* super, const int* pi, const int* px,
+                             const std::vector<int>& rows) {
+  std::vector<int> col_super(static_cast<std::size_t>(n)), parent(ns, -1);
+  for (int s = 0; s < ns; ++s)
+    for (int k = super[s]; k < super[s + 1]; ++k) col_super[k] = s;
+  SupernodeTree tree;
+  tree.subtree.assign(ns, 0.0);
+  tree.children.resize(ns);
+  for (int s = 0; s < ns; ++s) {
+    tree.subtree[s] += px[s + 1] - px[s];
+    const int nc = super[s + 1] - super[s];
+    if (pi[s + 1] - pi[s] > nc) {
+      parent[s] = col_super[rows[pi[s] + nc]];
+      tree.subtree[parent[s]] += tree.subtree[s];
+      tree.children[parent[s]].push_back(s);
+    } else {
+      tree.roots.push_back(s);
+    }
+  }
+  return tree;
+}
+
+// Subtree roots and the part (0 or 1) each goes to; the supernodes above them are shared.
+struct TwoWaySplit {
+  std::vector<int> roots;
+  std::vector<unsigned char> part;
+};
+
+// Splits off the largest subtree's root into the shared top until the remaining subtrees share
+// out best between two parts (longest-processing-time first); keeps the best split by the
+// two-thread cost top + larger part.
+TwoWaySplit split_in_two(const SupernodeTree& tree, const int* px) {
+  TwoWaySplit best;
+  std::vector<int> candidates = tree.roots;  // roots of the subtrees not yet split
+  double top_work = 0, best_cost = tree.subtree.empty() ? 0 : 1e300;
+  auto by_work = [&](int a, int b) {
+    return tree.subtree[a] != tree.subtree[b] ? tree.subtree[a] > tree.subtree[b] : a < b;
+  };
+  for (int expansion = 0; expansion < 256 && !candidates.empty(); ++expansion) {
+    std::sort(candidates.begin(), candidates.end(), by_work);
+    double load[2] = {0, 0};
+    std::vector<unsigned char> bin(candidates.size());
+    for (std::size_t c = 0; c < candidates.size(); ++c) {
+      bin[c] = load[1] < load[0] ? 1 : 0;
+      load[bin[c]] += tree.subtree[candidates[c]];
+    }
+    const double cost = top_work + std::max(load[0], load[1]);
+    if (cost < best_cost) {
+      best_cost = cost;
+      best.roots = candidates;
+      best.part = bin;
+    }
+    const int c = candidates.front();
+    candidates.erase(candidates.begin());
+    top_work += px[c + 1] - px[c];
+    candidates.insert(candidates.end(), tree.children[c].begin(), tree.children[c].end());
+  }
+  return best;
+}
+
+// Per supernode, the part that owns it: that of its split root's subtree, else 2 (the shared top).
+std::vector<unsigned char> supernode_owners(const SupernodeTree& tree, const TwoWaySplit& split) {
+  std::vector<unsigned char> owner(tree.subtree.size(), 2);
+  for (std::size_t c = 0; c < split.roots.size(); ++c) {
+    std::vector<int> stack{split.roots[c]};
+    while (!stack.empty()) {
+      const int s = stack.back();
+      stack.pop_back();
+      owner[s] = split.part[c];
+      stack.insert(stack.end(), tree.children[s].begin(), tree.children[s].end());
+    }
+  }
+  return owner;
+}
+
+}  // namespace
+
 template <typename Scalar>
 void SupernodalSolve<Scalar>::assign(const cholmod_factor& L) {
   assert(L.is_super && L.is_ll && L.itype == CHOLMOD_INT && L.xtype == CHOLMOD_REAL &&
@@ -27,66 +114,10 @@ void SupernodalSolve<Scalar>::assign(const cholmod_factor& L) {
   int widest = 0;
   for (int s = 0; s < ns; ++s) widest = std::max(widest, pi[s + 1] - pi[s]);
   for (auto& t : tmp_) t.resize(static_cast<std::size_t>(widest));
-
-  // The elimination tree of the supernodes (a supernode's parent holds its first row below the
-  // diagonal block; children come before parents) and the work (entries) of each subtree.
-  std::vector<int> col_super(static_cast<std::size_t>(n_)), parent(ns, -1);
-  for (int s = 0; s < ns; ++s)
-    for (int k = super[s]; k < super[s + 1]; ++k) col_super[k] = s;
-  std::vector<double> subtree(ns);
-  std::vector<std::vector<int>> children(ns);
-  std::vector<int> candidates;  // roots of the subtrees not yet split
-  for (int s = 0; s < ns; ++s) {
-    subtree[s] += px[s + 1] - px[s];
-    const int nc = super[s + 1] - super[s];
-    if (pi[s + 1] - pi[s] > nc) {
-      parent[s] = col_super[rows_[pi[s] + nc]];
-      subtree[parent[s]] += subtree[s];
-      children[parent[s]].push_back(s);
-    } else {
-      candidates.push_back(s);
-    }
-  }
-  // Split off the largest subtree's root into the shared top until the remaining subtrees
-  // share out best between two parts (longest-processing-time first); keep the best split by
-  // the two-thread cost top + larger part.
-  std::vector<unsigned char> best_bin;
-  std::vector<int> best_candidates;
-  double top_work = 0, best_cost = subtree.empty() ? 0 : 1e300;
-  auto by_work = [&](int a, int b) {
-    return subtree[a] != subtree[b] ? subtree[a] > subtree[b] : a < b;
-  };
-  for (int expansion = 0; expansion < 256 && !candidates.empty(); ++expansion) {
-    std::sort(candidates.begin(), candidates.end(), by_work);
-    double load[2] = {0, 0};
-    std::vector<unsigned char> bin(candidates.size());
-    for (std::size_t c = 0; c < candidates.size(); ++c) {
-      bin[c] = load[1] < load[0] ? 1 : 0;
-      load[bin[c]] += subtree[candidates[c]];
-    }
-    const double cost = top_work + std::max(load[0], load[1]);
-    if (cost < best_cost) {
-      best_cost = cost;
-      best_candidates = candidates;
-      best_bin = bin;
-    }
-    const int c = candidates.front();
-    candidates.erase(candidates.begin());
-    top_work += px[c + 1] - px[c];
-    candidates.insert(candidates.end(), children[c].begin(), children[c].end());
-  }
+  const SupernodeTree tree = supernode_tree(n_, ns, super, pi, px, rows_);
+  const std::vector<unsigned char> sup_owner = supernode_owners(tree, split_in_two(tree, px));
   owner_.assign(static_cast<std::size_t>(n_), 2);
   for (auto& p : part_) p.clear();
-  std::vector<unsigned char> sup_owner(ns, 2);
-  for (std::size_t c = 0; c < best_candidates.size(); ++c) {
-    std::vector<int> stack{best_candidates[c]};
-    while (!stack.empty()) {
-      const int s = stack.back();
-      stack.pop_back();
-      sup_owner[s] = best_bin[c];
-      stack.insert(stack.end(), children[s].begin(), children[s].end());
-    }
-  }
   top_.clear();
   top_columns_.clear();
   for (int s = 0; s < ns; ++s) {

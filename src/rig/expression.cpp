@@ -66,24 +66,8 @@ double activation_value(const Json& v, const std::string& source, const std::str
   return a;
 }
 
-}  // namespace
-
-Expression parse_expression(const std::string& text, const std::string& source) {
-  Json j = parse_json_limited(text, source, "not valid JSON");
-  if (!j.is_object())
-    throw file_error(source, "an expression file is a JSON object with an 'activations' object");
-  // Items, not a structured binding: clang 14 (the fuzz build) cannot capture bindings.
-  for (const auto& item : j.items()) {
-    const std::string& key = item.key();
-    static const char* known[] = {"format",        "name",        "description", "duration_s",
-                                  "interpolation", "activations", "notes"};
-    if (std::none_of(std::begin(known), std::end(known), [&](const char* k) { return key == k; }))
-      throw file_error(source, "unknown field '" + key +
-                                   "' (known: format, name, description, duration_s, "
-                                   "interpolation, activations, notes)");
-  }
-  Expression e;
-  e.source = source;
+// The expression's own fields: format, name (else the file's stem), description, interpolation.
+void parse_header(const Json& j, const std::string& source, Expression& e) {
   if (j.contains("format") && j["format"] != "sabiom-expression")
     throw file_error(
         source, "field 'format': expected \"sabiom-expression\", got " + short_json(j["format"]));
@@ -112,6 +96,70 @@ Expression parse_expression(const std::string& text, const std::string& source) 
                                    " (smoothstep, linear or step)");
     }
   }
+}
+
+// One keyframe, [t_s, activation] or {"t_s": .., "activation": ..}; `kw` names it in errors.
+Keyframe parse_keyframe(const Json& key, const std::string& source, const std::string& kw) {
+  Keyframe f;
+  if (key.is_array() && key.size() == 2) {
+    f.t_s = finite_number(key[0], source, kw + ": time");
+    f.activation = activation_value(key[1], source, kw);
+  } else if (key.is_object() && key.contains("t_s") && key.contains("activation") &&
+             key.size() == 2) {
+    f.t_s = finite_number(key["t_s"], source, kw + ": t_s");
+    f.activation = activation_value(key["activation"], source, kw);
+  } else {
+    throw file_error(source, kw +
+                                 ": expected [t_s, activation] or {\"t_s\": .., "
+                                 "\"activation\": ..}, got " +
+                                 short_json(key));
+  }
+  if (f.t_s < 0) throw file_error(source, kw + ": time must be >= 0");
+  return f;
+}
+
+// One muscle's track: a constant activation or a list of keyframes in time order.
+Track parse_track(const std::string& muscle, const Json& keys, const std::string& source) {
+  const std::string where = "activations: muscle '" + muscle + "'";
+  Track tr;
+  tr.muscle = muscle;
+  if (keys.is_number()) {
+    tr.keys.push_back({0.0, activation_value(keys, source, where)});
+  } else if (keys.is_array() && !keys.empty()) {
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      const std::string kw = where + ": key " + std::to_string(k);
+      const Keyframe f = parse_keyframe(keys[k], source, kw);
+      if (!tr.keys.empty() && f.t_s < tr.keys.back().t_s)
+        throw file_error(source, kw + ": times must not decrease");
+      tr.keys.push_back(f);
+    }
+  } else {
+    throw file_error(
+        source,
+        where + ": expected a list of [t_s, activation] keys or a number, got " + short_json(keys));
+  }
+  return tr;
+}
+
+}  // namespace
+
+Expression parse_expression(const std::string& text, const std::string& source) {
+  Json j = parse_json_limited(text, source, "not valid JSON");
+  if (!j.is_object())
+    throw file_error(source, "an expression file is a JSON object with an 'activations' object");
+  // Items, not a structured binding: clang 14 (the fuzz build) cannot capture bindings.
+  for (const auto& item : j.items()) {
+    const std::string& key = item.key();
+    static const char* known[] = {"format",        "name",        "description", "duration_s",
+                                  "interpolation", "activations", "notes"};
+    if (std::none_of(std::begin(known), std::end(known), [&](const char* k) { return key == k; }))
+      throw file_error(source, "unknown field '" + key +
+                                   "' (known: format, name, description, duration_s, "
+                                   "interpolation, activations, notes)");
+  }
+  Expression e;
+  e.source = source;
+  parse_header(j, source, e);
   if (!j.contains("activations")) throw file_error(source, "missing field 'activations'");
   const Json& acts = j["activations"];
   if (!acts.is_object())
@@ -120,41 +168,8 @@ Expression parse_expression(const std::string& text, const std::string& source) 
                          short_json(acts));
   double last = 0;
   for (const auto& [muscle, keys] : acts.items()) {
-    const std::string where = "activations: muscle '" + muscle + "'";
-    Track tr;
-    tr.muscle = muscle;
-    if (keys.is_number()) {
-      tr.keys.push_back({0.0, activation_value(keys, source, where)});
-    } else if (keys.is_array() && !keys.empty()) {
-      for (std::size_t k = 0; k < keys.size(); ++k) {
-        const Json& key = keys[k];
-        const std::string kw = where + ": key " + std::to_string(k);
-        Keyframe f;
-        if (key.is_array() && key.size() == 2) {
-          f.t_s = finite_number(key[0], source, kw + ": time");
-          f.activation = activation_value(key[1], source, kw);
-        } else if (key.is_object() && key.contains("t_s") && key.contains("activation") &&
-                   key.size() == 2) {
-          f.t_s = finite_number(key["t_s"], source, kw + ": t_s");
-          f.activation = activation_value(key["activation"], source, kw);
-        } else {
-          throw file_error(source, kw +
-                                       ": expected [t_s, activation] or {\"t_s\": .., "
-                                       "\"activation\": ..}, got " +
-                                       short_json(key));
-        }
-        if (f.t_s < 0) throw file_error(source, kw + ": time must be >= 0");
-        if (!tr.keys.empty() && f.t_s < tr.keys.back().t_s)
-          throw file_error(source, kw + ": times must not decrease");
-        tr.keys.push_back(f);
-      }
-    } else {
-      throw file_error(source, where +
-                                   ": expected a list of [t_s, activation] keys or a number, got " +
-                                   short_json(keys));
-    }
-    last = std::max(last, tr.keys.back().t_s);
-    e.tracks.push_back(std::move(tr));
+    e.tracks.push_back(parse_track(muscle, keys, source));
+    last = std::max(last, e.tracks.back().keys.back().t_s);
   }
   if (j.contains("duration_s")) {
     e.duration_s = finite_number(j["duration_s"], source, "field 'duration_s'");

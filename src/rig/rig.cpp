@@ -166,23 +166,8 @@ struct Defaults {
   double normal_fraction = 1.0;
 };
 
-MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t index,
-                        const Defaults& d) {
-  Reader r{source, "muscle " + std::to_string(index)};
-  if (!j.is_object()) r.fail("", "expected an object, got " + json_text(j));
-  MuscleSpec m;
-  m.name = r.string(r.require(j, "name"), "name");
-  if (m.name.empty()) r.fail("name", "must not be empty");
-  for (char c : m.name) {
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.' || c == '-'))
-      r.fail("name", "'" + m.name + "': use letters, digits, '_', '-' and '.'");
-  }
-  r.context = "muscle '" + m.name + "'";
-  r.only(j,
-         {"name",      "kind",       "side",    "anchor_side", "description",   "origin",
-          "insertion", "axis",       "centre",  "width_mm",    "thickness_mm",  "radius_mm",
-          "extend_mm", "stress_kpa", "tau_ms",  "surfaces",    "profile_power", "normal_fraction",
-          "ring_axis", "protrusion", "contours"});
+// The muscle's kind, the sides it exists on and the side its anchors are named for.
+void parse_kind_and_sides(const Reader& r, const Json& j, MuscleSpec& m) {
   const std::string kind = lower(r.string(r.require(j, "kind"), "kind"));
   if (kind == "linear") {
     m.kind = MuscleKind::Linear;
@@ -215,7 +200,10 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
     }
   }
   if (m.sides.size() == 1 && m.sides[0] != Side::None) m.anchor_side = m.sides[0];
-  if (j.contains("description")) m.description = r.string(j["description"], "description");
+}
+
+// A linear muscle's origin and insertion; a sphincter's axis and centre, or its contours.
+void parse_geometry(const Reader& r, const Json& j, MuscleSpec& m) {
   if (m.kind == MuscleKind::Linear) {
     if (j.contains("axis") || j.contains("centre") || j.contains("contours"))
       r.fail(j.contains("axis")     ? "axis"
@@ -255,6 +243,10 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
       m.centre = r.anchor(r.require(j, "centre"), "centre", Surface::Skin);
     }
   }
+}
+
+// A sphincter's ring axis and the protrusion it tilts the pull by.
+void parse_ring(const Reader& r, const Json& j, MuscleSpec& m) {
   if (j.contains("ring_axis") || j.contains("protrusion")) {
     if (m.kind != MuscleKind::Sphincter)
       r.fail(j.contains("ring_axis") ? "ring_axis" : "protrusion", "only for a sphincter");
@@ -277,6 +269,10 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
     if (m.protrusion > 0 && !j.contains("ring_axis"))
       r.fail("protrusion", "needs a ring_axis (the direction it tilts the pull toward)");
   }
+}
+
+// Sizes, profile, stress and time constant, with the rig's defaults.
+void parse_sizes(const Reader& r, const Json& j, const Defaults& d, MuscleSpec& m) {
   m.width_m = r.positive(j, "width_mm", std::nullopt) * 1e-3;
   m.thickness_m =
       r.positive(j, "thickness_mm",
@@ -295,6 +291,10 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
            "needs normal_fraction 1 (the pull is toward the axis, not along the skin)");
   m.stress_pa = r.positive(j, "stress_kpa", d.stress_pa * 1e-3) * 1e3;
   m.tau_s = r.positive(j, "tau_ms", d.tau_s * 1e3) * 1e-3;
+}
+
+// The surfaces the muscle acts on (a linear muscle: skin and fascia; a sphincter: all three).
+void parse_surfaces(const Reader& r, const Json& j, MuscleSpec& m) {
   if (j.contains("surfaces")) {
     const Json& s = j["surfaces"];
     if (!s.is_array() || s.empty())
@@ -308,6 +308,31 @@ MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t in
   } else {
     m.surfaces = {Surface::Skin, Surface::Fascia, Surface::Bone};
   }
+}
+
+MuscleSpec parse_muscle(const Json& j, const std::string& source, std::size_t index,
+                        const Defaults& d) {
+  Reader r{source, "muscle " + std::to_string(index)};
+  if (!j.is_object()) r.fail("", "expected an object, got " + json_text(j));
+  MuscleSpec m;
+  m.name = r.string(r.require(j, "name"), "name");
+  if (m.name.empty()) r.fail("name", "must not be empty");
+  for (char c : m.name) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.' || c == '-'))
+      r.fail("name", "'" + m.name + "': use letters, digits, '_', '-' and '.'");
+  }
+  r.context = "muscle '" + m.name + "'";
+  r.only(j,
+         {"name",      "kind",       "side",    "anchor_side", "description",   "origin",
+          "insertion", "axis",       "centre",  "width_mm",    "thickness_mm",  "radius_mm",
+          "extend_mm", "stress_kpa", "tau_ms",  "surfaces",    "profile_power", "normal_fraction",
+          "ring_axis", "protrusion", "contours"});
+  parse_kind_and_sides(r, j, m);
+  if (j.contains("description")) m.description = r.string(j["description"], "description");
+  parse_geometry(r, j, m);
+  parse_ring(r, j, m);
+  parse_sizes(r, j, d, m);
+  parse_surfaces(r, j, m);
   return m;
 }
 
@@ -707,6 +732,55 @@ void fit_contours(const Tissue& t, const MuscleSpec& s, Muscle& m, bool mirror,
   }
 }
 
+// A node's weight along the muscle's axis at u along it (L the muscle's length); none outside.
+std::optional<double> axial_weight(const MuscleSpec& s, const Muscle& m, double u, double L) {
+  if (s.kind == MuscleKind::Linear) {
+    if (u <= 0) return std::nullopt;
+    return u <= L ? std::pow(u / L, s.profile_power)
+                  : (m.extend_m > 0 ? fade((u - L) / m.extend_m) : 0.0);
+  }
+  // Full force along the axis, fading over `extend` centred on each axis point (0.5 there), so
+  // that two parts meeting at a point (the quadrants at the midline and the corners) add up to
+  // the full force where they overlap.
+  const double E = m.extend_m;
+  const double out = std::max({0.5 * E - u, u - (L - 0.5 * E), 0.0});
+  if (E > 0 ? out >= E : (u < 0 || u > L)) return std::nullopt;
+  return E > 0 ? fade(out / E) : 1.0;
+}
+
+// The free nodes of the muscle's surfaces within its cylinder (axis from m.a along e, length L)
+// into `load`, weighted by mass, axial and radial profile; returns the weights' sum.
+double select_cylinder_nodes(const Tissue& t, const MuscleSpec& s, const Muscle& m, double L,
+                             const Vec3& e, const std::vector<Vec3>& skin_normals,
+                             MuscleLoad& load) {
+  double sum = 0;
+  for (Surface surf : s.surfaces) {
+    for (int v = 0; v < t.n; ++v) {
+      const int i = t.node(surf, v);
+      if (t.fixed[i]) continue;
+      const Vec3 r = t.rest[i] - m.a;
+      const double u = r.dot(e);
+      const double rho = (r - u * e).norm();
+      if (rho >= m.radius_m) continue;
+      const std::optional<double> axial = axial_weight(s, m, u, L);
+      if (!axial) continue;
+      const double w = t.mass[i] * *axial * fade(rho / m.radius_m);
+      if (!(w > 0)) continue;
+      if ((t.rest[i] - load.point).norm() < 1e-9) continue;
+      load.nodes.push_back(i);
+      load.weights.push_back(w);
+      sum += w;
+      if (s.normal_fraction < 1) {
+        const Vec3& nrm = skin_normals[v];
+        Vec3 d = load.point - t.rest[i];
+        d -= (1 - s.normal_fraction) * d.dot(nrm) * nrm;
+        load.directions.push_back(d.norm() > 1e-12 ? Vec3(d.normalized()) : Vec3::Zero());
+      }
+    }
+  }
+  return sum;
+}
+
 Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::string& source,
                   const std::vector<Vec3>& skin_normals) {
   Muscle m;
@@ -751,43 +825,7 @@ Muscle fit_muscle(const Tissue& t, const MuscleSpec& s, Side side, const std::st
   load.point = lin ? m.a : m.centre;
   // A linear muscle's origin is on the bone: where that is the mandible it moves with the jaw.
   if (lin) load.carrier_vertex = m.a_vertices.front();
-  double sum = 0;
-  for (Surface surf : s.surfaces) {
-    for (int v = 0; v < t.n; ++v) {
-      const int i = t.node(surf, v);
-      if (t.fixed[i]) continue;
-      const Vec3 r = t.rest[i] - m.a;
-      const double u = r.dot(e);
-      const double rho = (r - u * e).norm();
-      if (rho >= m.radius_m) continue;
-      double axial = 0;
-      if (lin) {
-        if (u <= 0) continue;
-        axial = u <= L ? std::pow(u / L, s.profile_power)
-                       : (m.extend_m > 0 ? fade((u - L) / m.extend_m) : 0.0);
-      } else {
-        // Full force along the axis, fading over `extend` centred on each axis point (0.5 there),
-        // so that two parts meeting at a point (the quadrants at the midline and the corners)
-        // add up to the full force where they overlap.
-        const double E = m.extend_m;
-        const double out = std::max({0.5 * E - u, u - (L - 0.5 * E), 0.0});
-        if (E > 0 ? out >= E : (u < 0 || u > L)) continue;
-        axial = E > 0 ? fade(out / E) : 1.0;
-      }
-      const double w = t.mass[i] * axial * fade(rho / m.radius_m);
-      if (!(w > 0)) continue;
-      if ((t.rest[i] - load.point).norm() < 1e-9) continue;
-      load.nodes.push_back(i);
-      load.weights.push_back(w);
-      sum += w;
-      if (s.normal_fraction < 1) {
-        const Vec3& nrm = skin_normals[v];
-        Vec3 d = load.point - t.rest[i];
-        d -= (1 - s.normal_fraction) * d.dot(nrm) * nrm;
-        load.directions.push_back(d.norm() > 1e-12 ? Vec3(d.normalized()) : Vec3::Zero());
-      }
-    }
-  }
+  const double sum = select_cylinder_nodes(t, s, m, L, e, skin_normals, load);
   if (load.nodes.empty() || !(sum > 0)) {
     std::ostringstream msg;
     msg << where << ": its cylinder (radius " << m.radius_m * 1e3 << " mm, length " << L * 1e3

@@ -246,9 +246,7 @@ std::vector<double> ligament_weights(const Face& face, const std::vector<Vec3>& 
   return w;
 }
 
-}  // namespace
-
-Tissue build_tissue(const Face& face, const TissueOptions& o) {
+void check_options(const TissueOptions& o) {
   check_option(o.fat_fraction > 0 && o.fat_fraction < 1, "fat_fraction", o.fat_fraction,
                "must lie in (0, 1)");
   check_option(o.skin_young_modulus_pa >= 0 && std::isfinite(o.skin_young_modulus_pa),
@@ -287,373 +285,470 @@ Tissue build_tissue(const Face& face, const TissueOptions& o) {
     check_option(t.depth_m > 0 && t.depth_m < 0.05, "depth_targets." + t.landmark, t.depth_m,
                  "must lie in (0, 0.05) m");
   }
+}
 
-  Tissue tissue;
-  tissue.face = face;
-  tissue.options = o;
-  int n = face.skin.num_vertices();
-  tissue.n = n;
-  tissue.triangles = face.skin.triangles;
-  tissue.topology = build_topology(tissue.triangles, n, face.source);
-  std::vector<Vec3> S = face.skin.positions;
-
-  // --- Tissue depth: inverse-distance interpolation of the landmark targets.
+// Tissue depth per skin vertex: inverse-distance interpolation of the landmark targets.
+std::vector<double> interpolated_depth(const Face& face, const std::vector<Vec3>& S,
+                                       const TissueOptions& o) {
   std::vector<std::pair<Vec3, double>> targets;
   for (const auto& t : o.depth_targets) {
     auto it = face.landmarks.find(t.landmark);
     if (it != face.landmarks.end()) targets.emplace_back(S[it->second], t.depth_m);
   }
-  std::vector<double> depth(n, o.default_depth_m);
-  if (!targets.empty()) {
-    for (int i = 0; i < n; ++i) {
-      double wsum = 0, dsum = 0;
-      bool exact = false;
-      for (const auto& [p, d] : targets) {
-        const double r = (S[i] - p).norm();
-        if (r < 1e-9) {
-          depth[i] = d;
-          exact = true;
-          break;
-        }
-        const double w = std::pow(r, -o.depth_interpolation_power);
-        wsum += w;
-        dsum += w * d;
+  std::vector<double> depth(S.size(), o.default_depth_m);
+  if (targets.empty()) return depth;
+  for (std::size_t i = 0; i < S.size(); ++i) {
+    double wsum = 0, dsum = 0;
+    bool exact = false;
+    for (const auto& [p, d] : targets) {
+      const double r = (S[i] - p).norm();
+      if (r < 1e-9) {
+        depth[i] = d;
+        exact = true;
+        break;
       }
-      if (!exact) depth[i] = dsum / wsum;
+      const double w = std::pow(r, -o.depth_interpolation_power);
+      wsum += w;
+      dsum += w * d;
+    }
+    if (!exact) depth[i] = dsum / wsum;
+  }
+  return depth;
+}
+
+// One build_tissue: the skin S and, per skin vertex, the tissue depth and the offset direction at
+// the face's own level, then the fascia F and bone B at the requested level, then the nodes,
+// prisms, springs and fixed nodes. Each stage reads what the ones before it made.
+class TissueBuilder {
+ public:
+  TissueBuilder(const Face& face, const TissueOptions& o) : face_(face), o_(o) {
+    t_.face = face;
+    t_.options = o;
+    n_ = face.skin.num_vertices();
+    t_.n = n_;
+    t_.triangles = face.skin.triangles;
+    t_.topology = build_topology(t_.triangles, n_, face.source);
+    S_ = face.skin.positions;
+  }
+
+  Tissue build() && {
+    depth_ = interpolated_depth(face_, S_, o_);
+    choose_directions();
+    limit_depth_by_curvature();
+    remove_folds();
+    subdivide_surfaces();
+    repair_fine_folds();
+    place_nodes();
+    hold_weights();
+    const auto shares = prism_shares();
+    make_springs(shares, membrane_shares());
+    fix_nodes();
+    return std::move(t_);
+  }
+
+ private:
+  using PairShares = std::map<std::pair<int, int>, double>;
+
+  // Offset direction of vertex i, blended by w from the smoothed normal to the most normal one.
+  [[nodiscard]] Vec3 direction(int i, double w) const {
+    return Vec3(((1 - w) * Ns_[i] + w * Nb_[i]).normalized());
+  }
+  // The point at `frac` of the tissue depth beneath skin vertex i.
+  [[nodiscard]] Vec3 offset(double frac, int i) const {
+    return Vec3(S_[i] - frac * depth_[i] * N_[i]);
+  }
+
+  // Offset directions: the smoothed normal, bent toward the local vertex normal where the surface
+  // turns away from it (the lips' under- and upper sides), so that every prism keeps a positive
+  // height over its skin triangle.
+  void choose_directions() {
+    const auto& topo = t_.topology;
+    Ns_ = smoothed_normals(S_, t_.triangles, o_.normal_smoothing_radius_m);
+    const std::vector<Vec3> Nv = vertex_normals(S_, t_.triangles);
+    std::vector<Vec3> tri_n(t_.triangles.size());
+    for (std::size_t t = 0; t < t_.triangles.size(); ++t) {
+      const Tri& tri = t_.triangles[t];
+      tri_n[t] = triangle_normal(S_[tri[0]], S_[tri[1]], S_[tri[2]]);
+    }
+    std::vector<double> best_cos;
+    Nb_ = most_normal_directions(S_, t_.triangles, topo, Nv, best_cos);
+    constexpr double kMinCos = 0.3;
+    blend_.assign(n_, 0.0);
+    for (int i = 0; i < n_; ++i) {
+      const double target = std::min(kMinCos, 0.7 * best_cos[i]);
+      for (int step = 0; step <= 20; ++step) {
+        const double w = 0.05 * step;
+        const Vec3 d = direction(i, w);
+        bool ok = true;
+        for (int t : topo.vertex_tris[i]) ok = ok && d.dot(tri_n[t]) >= target;
+        blend_[i] = w;
+        if (ok) break;
+      }
+    }
+    for (int iter = 0; iter < 4; ++iter) {  // widen the bent zone smoothly
+      std::vector<double> next = blend_;
+      for (int i = 0; i < n_; ++i) {
+        double sum = blend_[i];
+        for (int j : topo.neighbours[i]) sum += blend_[j];
+        next[i] = std::max(blend_[i], sum / static_cast<double>(topo.neighbours[i].size() + 1));
+      }
+      blend_ = next;
+    }
+    N_.resize(n_);
+    for (int i = 0; i < n_; ++i) N_[i] = direction(i, blend_[i]);
+  }
+
+  // Curvature limit: the offset x - d n(x) folds where d exceeds 1 / |dn/dx|.
+  void limit_depth_by_curvature() {
+    limited_.assign(n_, false);
+    for (int i = 0; i < n_; ++i) {
+      double kappa = 0;
+      for (int j : t_.topology.neighbours[i]) {
+        kappa = std::max(kappa, (N_[j] - N_[i]).norm() / (S_[j] - S_[i]).norm());
+      }
+      if (kappa > 0 && depth_[i] > o_.max_depth_curvature / kappa) {
+        depth_[i] = std::max(o_.min_depth_m, o_.max_depth_curvature / kappa);
+        limited_[i] = true;
+      }
     }
   }
 
-  // --- Offset directions: the smoothed normal, bent toward the local vertex normal where the
-  // surface turns away from it (the lips' under- and upper sides), so that every prism keeps a
-  // positive height over its skin triangle.
-  const std::vector<Vec3> Ns = smoothed_normals(S, tissue.triangles, o.normal_smoothing_radius_m);
-  const std::vector<Vec3> Nv = vertex_normals(S, tissue.triangles);
-  std::vector<Vec3> tri_n(tissue.triangles.size());
-  for (std::size_t t = 0; t < tissue.triangles.size(); ++t) {
-    const Tri& tri = tissue.triangles[t];
-    tri_n[t] = triangle_normal(S[tri[0]], S[tri[1]], S[tri[2]]);
-  }
-  std::vector<double> best_cos;
-  const std::vector<Vec3> Nb =
-      most_normal_directions(S, tissue.triangles, tissue.topology, Nv, best_cos);
-  constexpr double kMinCos = 0.3;
-  std::vector<double> blend(n, 0.0);
-  auto direction = [&](int i, double w) {
-    return Vec3(((1 - w) * Ns[i] + w * Nb[i]).normalized());
-  };
-  for (int i = 0; i < n; ++i) {
-    const double target = std::min(kMinCos, 0.7 * best_cos[i]);
-    for (int step = 0; step <= 20; ++step) {
-      const double w = 0.05 * step;
-      const Vec3 d = direction(i, w);
-      bool ok = true;
-      for (int t : tissue.topology.vertex_tris[i]) ok = ok && d.dot(tri_n[t]) >= target;
-      blend[i] = w;
-      if (ok) break;
-    }
-  }
-  for (int iter = 0; iter < 4; ++iter) {  // widen the bent zone smoothly
-    std::vector<double> next = blend;
-    for (int i = 0; i < n; ++i) {
-      double sum = blend[i];
-      for (int j : tissue.topology.neighbours[i]) sum += blend[j];
-      next[i] =
-          std::max(blend[i], sum / static_cast<double>(tissue.topology.neighbours[i].size() + 1));
-    }
-    blend = next;
-  }
-  std::vector<Vec3> N(n);
-  for (int i = 0; i < n; ++i) N[i] = direction(i, blend[i]);
-
-  // --- Curvature limit: the offset x - d n(x) folds where d exceeds 1 / |dn/dx|.
-  std::vector<bool> limited(n, false);
-  for (int i = 0; i < n; ++i) {
-    double kappa = 0;
-    for (int j : tissue.topology.neighbours[i]) {
-      kappa = std::max(kappa, (N[j] - N[i]).norm() / (S[j] - S[i]).norm());
-    }
-    if (kappa > 0 && depth[i] > o.max_depth_curvature / kappa) {
-      depth[i] = std::max(o.min_depth_m, o.max_depth_curvature / kappa);
-      limited[i] = true;
-    }
-  }
-  // --- Fold check: reduce the depth where an offset triangle would flip or a prism's
-  // tetrahedra would lose their orientation.
-  auto offset = [&](double frac, int i) { return Vec3(S[i] - frac * depth[i] * N[i]); };
-  for (int iter = 0; iter < 100; ++iter) {
-    std::vector<bool> bad(n, false);
-    bool any = false;
-    for (const Tri& t : tissue.triangles) {
-      bool fold = false;
-      for (double frac : {o.fat_fraction, 1.0}) {
-        const Vec3 a = offset(frac, t[0]), b = offset(frac, t[1]), c = offset(frac, t[2]);
-        fold = fold || triangle_folds(S[t[0]], S[t[1]], S[t[2]], a, b, c);
-        // prism height over the skin triangle, at each corner
-        const Vec3 nt = (S[t[1]] - S[t[0]]).cross(S[t[2]] - S[t[0]]).normalized();
-        for (int k = 0; k < 3; ++k) {
-          const Vec3 top = S[t[k]];
-          const Vec3 bot = offset(frac, t[k]);
-          fold = fold || (top - bot).dot(nt) < 0.05 * frac * depth[t[k]];
-        }
+  // Whether the offsets over skin triangle t flip, come too close to the skin, or give a prism
+  // tetrahedron of either layer a non-positive volume.
+  [[nodiscard]] bool folds(const Tri& t) const {
+    bool fold = false;
+    for (double frac : {o_.fat_fraction, 1.0}) {
+      const Vec3 a = offset(frac, t[0]), b = offset(frac, t[1]), c = offset(frac, t[2]);
+      fold = fold || triangle_folds(S_[t[0]], S_[t[1]], S_[t[2]], a, b, c);
+      // prism height over the skin triangle, at each corner
+      const Vec3 nt = (S_[t[1]] - S_[t[0]]).cross(S_[t[2]] - S_[t[0]]).normalized();
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 top = S_[t[k]];
+        const Vec3 bot = offset(frac, t[k]);
+        fold = fold || (top - bot).dot(nt) < 0.05 * frac * depth_[t[k]];
       }
-      // Both layers' tetrahedra must be positive.
-      const double f = o.fat_fraction;
-      const std::array<Vec3, 6> fat_c = {S[t[0]],         S[t[1]],         S[t[2]],
-                                         offset(f, t[0]), offset(f, t[1]), offset(f, t[2])};
-      const std::array<Vec3, 6> mus_c = {offset(f, t[0]), offset(f, t[1]), offset(f, t[2]),
-                                         offset(1, t[0]), offset(1, t[1]), offset(1, t[2])};
-      fold = fold || !(min_tet_volume(fat_c, t) > 0) || !(min_tet_volume(mus_c, t) > 0);
-      if (fold) {
+    }
+    const double f = o_.fat_fraction;
+    const std::array<Vec3, 6> fat_c = {S_[t[0]],        S_[t[1]],        S_[t[2]],
+                                       offset(f, t[0]), offset(f, t[1]), offset(f, t[2])};
+    const std::array<Vec3, 6> mus_c = {offset(f, t[0]), offset(f, t[1]), offset(f, t[2]),
+                                       offset(1, t[0]), offset(1, t[1]), offset(1, t[2])};
+    return fold || !(min_tet_volume(fat_c, t) > 0) || !(min_tet_volume(mus_c, t) > 0);
+  }
+
+  // Fold check: reduce the depth where an offset triangle would flip or a prism's tetrahedra
+  // would lose their orientation, and bend the direction further toward the most normal one.
+  void remove_folds() {
+    for (int iter = 0; iter < 100; ++iter) {
+      std::vector<bool> bad(n_, false);
+      bool any = false;
+      for (const Tri& t : t_.triangles) {
+        if (!folds(t)) continue;
         for (int v : t) bad[v] = true;
         any = true;
       }
-    }
-    if (!any) break;
-    if (iter == 99) {
-      std::string where;
-      for (int i = 0; i < n && where.size() < 80; ++i)
-        if (bad[i]) where += " " + std::to_string(i);
-      throw file_error(face.source,
-                       "cannot build fold-free tissue surfaces (the face is too "
-                       "sharply curved for its tissue depth) near vertices" +
-                           where);
-    }
-    for (int i = 0; i < n; ++i) {
-      if (bad[i]) {
-        depth[i] = std::max(0.5 * o.min_depth_m, 0.85 * depth[i]);
-        limited[i] = true;
-        // Bend the direction further toward the most normal one.
-        blend[i] = std::min(1.0, blend[i] + 0.1);
-        N[i] = direction(i, blend[i]);
+      if (!any) break;
+      if (iter == 99) {
+        std::string where;
+        for (int i = 0; i < n_ && where.size() < 80; ++i)
+          if (bad[i]) where += " " + std::to_string(i);
+        throw file_error(face_.source,
+                         "cannot build fold-free tissue surfaces (the face is too "
+                         "sharply curved for its tissue depth) near vertices" +
+                             where);
+      }
+      for (int i = 0; i < n_; ++i) {
+        if (!bad[i]) continue;
+        depth_[i] = std::max(0.5 * o_.min_depth_m, 0.85 * depth_[i]);
+        limited_[i] = true;
+        blend_[i] = std::min(1.0, blend_[i] + 0.1);
+        N_[i] = direction(i, blend_[i]);
       }
     }
+    for (int i = 0; i < n_; ++i)
+      if (limited_[i]) t_.depth_limited.push_back(i);
   }
-  for (int i = 0; i < n; ++i)
-    if (limited[i]) tissue.depth_limited.push_back(i);
 
-  // --- Subdivide the three surfaces together: the fascia and bone of a finer level are the
-  // subdivided coarse ones, so that every level has the same tissue (and the same depth at
-  // the landmark vertices, which the interpolating scheme keeps in place).
-  const double fat = o.fat_fraction;
-  std::vector<Vec3> F(n), B(n);
-  for (int i = 0; i < n; ++i) {
-    F[i] = offset(fat, i);
-    B[i] = offset(1, i);
+  // Subdivide the three surfaces together: the fascia and bone of a finer level are the
+  // subdivided coarse ones, so that every level has the same tissue (and the same depth at the
+  // landmark vertices, which the interpolating scheme keeps in place).
+  void subdivide_surfaces() {
+    F_.resize(n_);
+    B_.resize(n_);
+    for (int i = 0; i < n_; ++i) {
+      F_[i] = offset(o_.fat_fraction, i);
+      B_[i] = offset(1, i);
+    }
+    if (o_.subdivision_level == 0) return;
+    Face fine = subdivide(face_, o_.subdivision_level, o_.scheme);
+    Face tmp = face_;
+    tmp.skin.positions = F_;
+    F_ = subdivide(tmp, o_.subdivision_level, o_.scheme).skin.positions;
+    tmp.skin.positions = B_;
+    B_ = subdivide(tmp, o_.subdivision_level, o_.scheme).skin.positions;
+    t_.face = std::move(fine);
+    n_ = t_.face.skin.num_vertices();
+    t_.n = n_;
+    t_.triangles = t_.face.skin.triangles;
+    t_.topology = build_topology(t_.triangles, n_, face_.source);
+    S_ = t_.face.skin.positions;
   }
-  if (o.subdivision_level > 0) {
-    Face fine = subdivide(face, o.subdivision_level, o.scheme);
-    Face tmp = face;
-    tmp.skin.positions = F;
-    F = subdivide(tmp, o.subdivision_level, o.scheme).skin.positions;
-    tmp.skin.positions = B;
-    B = subdivide(tmp, o.subdivision_level, o.scheme).skin.positions;
-    tissue.face = std::move(fine);
-    n = tissue.face.skin.num_vertices();
-    tissue.n = n;
-    tissue.triangles = tissue.face.skin.triangles;
-    tissue.topology = build_topology(tissue.triangles, n, face.source);
-    S = tissue.face.skin.positions;
-  }
+
   // Repair at the fine level: where a subdivided prism lost its orientation (thin tissue near
-  // sharp features), smooth the offset vectors there and shorten them.
-  std::vector<double> fine_cos;
-  const std::vector<Vec3> Nb_fine =
-      o.subdivision_level > 0
-          ? most_normal_directions(S, tissue.triangles, tissue.topology,
-                                   vertex_normals(S, tissue.triangles), fine_cos)
-          : std::vector<Vec3>();
-  for (int iter = 0; iter <= 200 && o.subdivision_level > 0; ++iter) {
-    std::vector<bool> bad(n, false);
-    bool any = false;
-    for (const Tri& t : tissue.triangles) {
-      const std::array<Vec3, 6> fat_c = {S[t[0]], S[t[1]], S[t[2]], F[t[0]], F[t[1]], F[t[2]]};
-      const std::array<Vec3, 6> mus_c = {F[t[0]], F[t[1]], F[t[2]], B[t[0]], B[t[1]], B[t[2]]};
-      if (!(min_tet_volume(fat_c, t) > 0) || !(min_tet_volume(mus_c, t) > 0)) {
-        for (int v : t) bad[v] = true;
-        any = true;
+  // sharp features), turn the offset vectors there toward the most normal direction, and shorten
+  // them only if that is not enough.
+  void repair_fine_folds() {
+    if (o_.subdivision_level == 0) return;
+    std::vector<double> fine_cos;
+    const std::vector<Vec3> Nb_fine = most_normal_directions(
+        S_, t_.triangles, t_.topology, vertex_normals(S_, t_.triangles), fine_cos);
+    for (int iter = 0; iter <= 200; ++iter) {
+      std::vector<bool> bad(n_, false);
+      bool any = false;
+      for (const Tri& t : t_.triangles) {
+        const std::array<Vec3, 6> fat_c = {S_[t[0]], S_[t[1]], S_[t[2]],
+                                           F_[t[0]], F_[t[1]], F_[t[2]]};
+        const std::array<Vec3, 6> mus_c = {F_[t[0]], F_[t[1]], F_[t[2]],
+                                           B_[t[0]], B_[t[1]], B_[t[2]]};
+        if (!(min_tet_volume(fat_c, t) > 0) || !(min_tet_volume(mus_c, t) > 0)) {
+          for (int v : t) bad[v] = true;
+          any = true;
+        }
+      }
+      if (!any) break;
+      if (iter == 200) {
+        throw file_error(face_.source,
+                         "cannot build fold-free tissue surfaces at subdivision "
+                         "level " +
+                             std::to_string(o_.subdivision_level));
+      }
+      std::vector<Vec3> off(n_);
+      for (int i = 0; i < n_; ++i) off[i] = S_[i] - B_[i];
+      for (int i = 0; i < n_; ++i) {
+        if (!bad[i]) continue;
+        const double len = off[i].norm();
+        const double shrink = iter < 20 ? 1.0 : 0.9;
+        const Vec3 v = shrink * len * (0.5 * off[i] / len + 0.5 * Nb_fine[i]).normalized();
+        B_[i] = S_[i] - v;
+        F_[i] = S_[i] - o_.fat_fraction * v;
       }
     }
-    if (!any) break;
-    if (iter == 200) {
-      throw file_error(face.source,
-                       "cannot build fold-free tissue surfaces at subdivision "
-                       "level " +
-                           std::to_string(o.subdivision_level));
-    }
-    std::vector<Vec3> off(n);
-    for (int i = 0; i < n; ++i) off[i] = S[i] - B[i];
-    for (int i = 0; i < n; ++i) {
-      if (!bad[i]) continue;
-      const double len = off[i].norm();
-      // First turn toward the most normal direction; shorten only if that is not enough.
-      const double shrink = iter < 20 ? 1.0 : 0.9;
-      const Vec3 v = shrink * len * (0.5 * off[i] / len + 0.5 * Nb_fine[i]).normalized();
-      B[i] = S[i] - v;
-      F[i] = S[i] - fat * v;
-    }
   }
-  tissue.depth.resize(n);
-  for (int i = 0; i < n; ++i) tissue.depth[i] = (S[i] - B[i]).norm();
 
-  // --- Nodes.
-  tissue.rest.resize(3 * n);
-  for (int i = 0; i < n; ++i) {
-    tissue.rest[tissue.node(Surface::Skin, i)] = S[i];
-    tissue.rest[tissue.node(Surface::Fascia, i)] = F[i];
-    tissue.rest[tissue.node(Surface::Bone, i)] = B[i];
+  // The nodes of the three surfaces, the final depth and the bone normals.
+  void place_nodes() {
+    t_.depth.resize(n_);
+    for (int i = 0; i < n_; ++i) t_.depth[i] = (S_[i] - B_[i]).norm();
+    t_.rest.resize(3 * n_);
+    for (int i = 0; i < n_; ++i) {
+      t_.rest[t_.node(Surface::Skin, i)] = S_[i];
+      t_.rest[t_.node(Surface::Fascia, i)] = F_[i];
+      t_.rest[t_.node(Surface::Bone, i)] = B_[i];
+    }
+    t_.bone_normal =
+        vertex_normals(std::vector<Vec3>(t_.rest.begin() + 2 * n_, t_.rest.end()), t_.triangles);
   }
-  tissue.bone_normal = vertex_normals(
-      std::vector<Vec3>(tissue.rest.begin() + 2 * n, tissue.rest.end()), tissue.triangles);
 
-  tissue.ligament_weight = ligament_weights(tissue.face, S, o.ligaments);
-  const bool sliding = o.sliding_plane_young_modulus_pa >= 0;
-  // The red lip's muscle layer is the orbicularis itself, with no bone to slide on.
-  std::vector<double> held = tissue.ligament_weight;
-  for (int i = 0; i < n; ++i) {
-    if (!tissue.face.lip.empty() && tissue.face.lip[i] != LipPart::None) held[i] = 1;
+  // How firmly each vertex's muscle layer is held to the bone (1: no sliding): the ligaments,
+  // and the red lip, whose muscle layer is the orbicularis itself, with no bone to slide on.
+  void hold_weights() {
+    t_.ligament_weight = ligament_weights(t_.face, S_, o_.ligaments);
+    held_ = t_.ligament_weight;
+    for (int i = 0; i < n_; ++i) {
+      if (!t_.face.lip.empty() && t_.face.lip[i] != LipPart::None) held_[i] = 1;
+    }
   }
+  [[nodiscard]] bool sliding() const { return o_.sliding_plane_young_modulus_pa >= 0; }
   // Modulus of a muscle-layer edge or diagonal between skin vertices a and b.
-  auto plane_modulus = [&](int a, int b) {
-    if (!sliding) return o.muscle_young_modulus_pa;
-    const double w = 0.5 * (held[a] + held[b]);
-    return o.sliding_plane_young_modulus_pa +
-           w * (o.muscle_young_modulus_pa - o.sliding_plane_young_modulus_pa);
-  };
+  [[nodiscard]] double plane_modulus(int a, int b) const {
+    if (!sliding()) return o_.muscle_young_modulus_pa;
+    const double w = 0.5 * (held_[a] + held_[b]);
+    return o_.sliding_plane_young_modulus_pa +
+           w * (o_.muscle_young_modulus_pa - o_.sliding_plane_young_modulus_pa);
+  }
 
-  // --- Prisms, tets, masses and spring volume shares.
-  tissue.mass.assign(3 * n, 0.0);
-  std::map<std::pair<int, int>, double> share;       // node pair -> volume share x modulus
-  const double kappa3 = 8.0 / (3.0 * o.edge_share);  // in-plane calibration (see docs/MODEL.md)
-  auto add_share = [&](int a, int b, double v) { share[std::minmax(a, b)] += v; };
-  for (int layer = 0; layer < 2; ++layer) {
+  // The prism of `layer` over skin triangle t, its tetrahedra split alike with its neighbours'.
+  [[nodiscard]] Prism make_prism(int layer, int t) const {
+    const Tri& tri = t_.triangles[t];
     const Surface top = layer == 0 ? Surface::Skin : Surface::Fascia;
     const Surface bot = layer == 0 ? Surface::Fascia : Surface::Bone;
-    const double E = layer == 0 ? o.fat_young_modulus_pa : o.muscle_young_modulus_pa;
-    for (int t = 0; t < static_cast<int>(tissue.triangles.size()); ++t) {
-      const Tri& tri = tissue.triangles[t];
-      Prism pr;
-      pr.layer = static_cast<Layer>(layer);
-      for (int k = 0; k < 3; ++k) {
-        pr.nodes[k] = tissue.node(top, tri[k]);
-        pr.nodes[k + 3] = tissue.node(bot, tri[k]);
-      }
-      const auto split = prism_split(tri);
-      for (int q = 0; q < 3; ++q) {
-        for (int k = 0; k < 4; ++k) pr.tets[q][k] = pr.nodes[split[q][k]];
-      }
-      double vol = 0;
-      for (const auto& tet : pr.tets) {
-        const auto& R = tissue.rest;
-        const double v = tet_volume(R[tet[0]], R[tet[1]], R[tet[2]], R[tet[3]]);
-        if (!(v > 0)) {
-          throw file_error(face.source, "tissue prism over skin triangle " + std::to_string(t) +
-                                            " has a tetrahedron of non-positive volume " +
-                                            std::to_string(v) + " m^3 (folded offset)");
-        }
-        vol += v;
-      }
-      pr.rest_volume = vol;
-      for (const auto& tet : pr.tets) {
-        const auto& R = tissue.rest;
-        const double v = tet_volume(R[tet[0]], R[tet[1]], R[tet[2]], R[tet[3]]);
-        for (int q : tet) tissue.mass[q] += o.density_kg_m3 * v / 4.0;
-      }
-      const double ev = E * vol;
-      for (int k = 0; k < 3; ++k) {
-        const int a = tri[k], b = tri[(k + 1) % 3];
-        const double sv = layer == 0 ? ev : plane_modulus(a, b) * vol;  // along the plane
-        add_share(tissue.node(top, a), tissue.node(top, b), o.edge_share * sv / 6.0);
-        add_share(tissue.node(bot, a), tissue.node(bot, b), o.edge_share * sv / 6.0);
-        const double vv = layer == 0 ? ev : plane_modulus(a, a) * vol;
-        add_share(tissue.node(top, a), tissue.node(bot, a), o.vertical_share * vv / 3.0);
-        if (o.diagonal_share > 0) {
-          const double dv = sv;
-          add_share(tissue.node(top, a), tissue.node(bot, b), o.diagonal_share * dv / 6.0);
-          add_share(tissue.node(top, b), tissue.node(bot, a), o.diagonal_share * dv / 6.0);
-        }
-      }
-      tissue.prisms.push_back(pr);
+    Prism pr;
+    pr.layer = static_cast<Layer>(layer);
+    for (int k = 0; k < 3; ++k) {
+      pr.nodes[k] = t_.node(top, tri[k]);
+      pr.nodes[k + 3] = t_.node(bot, tri[k]);
     }
-  }
-  // Skin membrane: each skin triangle's area x thickness, shared by its three edges.
-  std::map<std::pair<int, int>, double> membrane;
-  if (o.skin_young_modulus_pa > 0 && o.skin_thickness_m > 0) {
-    for (const Tri& tri : tissue.triangles) {
-      const double A = triangle_area(S[tri[0]], S[tri[1]], S[tri[2]]);
-      for (int k = 0; k < 3; ++k) {
-        membrane[std::minmax(tri[k], tri[(k + 1) % 3])] +=
-            o.skin_young_modulus_pa * A * o.skin_thickness_m / 3.0;
-      }
+    const auto split = prism_split(tri);
+    for (int q = 0; q < 3; ++q) {
+      for (int k = 0; k < 4; ++k) pr.tets[q][k] = pr.nodes[split[q][k]];
     }
-  }
-  tissue.springs.reserve(share.size());
-  for (const auto& [key, ev] : share) {
-    Spring sp;
-    sp.i = key.first;
-    sp.j = key.second;
-    sp.rest_length = (tissue.rest[sp.i] - tissue.rest[sp.j]).norm();
-    const int si = sp.i / n, sj = sp.j / n, vi = sp.i % n, vj = sp.j % n;
-    double c = kappa3 * ev / (sp.rest_length * sp.rest_length);
-    if (si == sj) {
-      sp.kind = si == 0   ? SpringKind::SkinEdge
-                : si == 1 ? SpringKind::FasciaEdge
-                          : SpringKind::BoneEdge;
-      if (si == 0) {
-        auto it = membrane.find(std::minmax(vi, vj));
-        if (it != membrane.end()) c += (8.0 / 3.0) * it->second / (sp.rest_length * sp.rest_length);
-      }
-    } else {
-      const bool fat_layer = std::min(si, sj) == 0;
-      if (vi == vj) {
-        sp.kind = fat_layer ? SpringKind::FatVertical : SpringKind::MuscleVertical;
-      } else {
-        sp.kind = fat_layer ? SpringKind::FatDiagonal : SpringKind::MuscleDiagonal;
-      }
-    }
-    sp.stiffness = c;
-    tissue.springs.push_back(sp);
+    return pr;
   }
 
-  // --- Fixed nodes: the bone (except under the red lip) and the face outline.
-  tissue.fixed.assign(3 * n, 0);
-  for (int i = 0; i < n; ++i) {
-    const bool lip = !tissue.face.lip.empty() && tissue.face.lip[i] != LipPart::None;
-    if (!(lip && o.free_lip_bone)) tissue.fixed[tissue.node(Surface::Bone, i)] = 1;
-  }
-  // Across the sliding plane: a fascia node over fixed bone is held at its height by a column of
-  // the muscle layer (E A / h, A its third of the adjacent fascia triangles), less where the
-  // springs themselves still hold it (ligaments, the lip).
-  tissue.sliding_plane_stiffness.assign(n, 0.0);
-  if (sliding) {
-    std::vector<double> area(n, 0.0);
-    for (const Tri& tri : tissue.triangles) {
-      const double A = triangle_area(F[tri[0]], F[tri[1]], F[tri[2]]);
-      for (int k = 0; k < 3; ++k) area[tri[k]] += A / 3.0;
+  // Prisms, tets and masses; returns each node pair's spring share of volume x modulus.
+  PairShares prism_shares() {
+    t_.mass.assign(3 * n_, 0.0);
+    PairShares share;
+    auto add_share = [&](int a, int b, double v) { share[std::minmax(a, b)] += v; };
+    const auto& R = t_.rest;
+    for (int layer = 0; layer < 2; ++layer) {
+      const Surface top = layer == 0 ? Surface::Skin : Surface::Fascia;
+      const Surface bot = layer == 0 ? Surface::Fascia : Surface::Bone;
+      const double E = layer == 0 ? o_.fat_young_modulus_pa : o_.muscle_young_modulus_pa;
+      for (int t = 0; t < static_cast<int>(t_.triangles.size()); ++t) {
+        const Tri& tri = t_.triangles[t];
+        Prism pr = make_prism(layer, t);
+        double vol = 0;
+        for (const auto& tet : pr.tets) {
+          const double v = tet_volume(R[tet[0]], R[tet[1]], R[tet[2]], R[tet[3]]);
+          if (!(v > 0)) {
+            throw file_error(face_.source, "tissue prism over skin triangle " + std::to_string(t) +
+                                               " has a tetrahedron of non-positive volume " +
+                                               std::to_string(v) + " m^3 (folded offset)");
+          }
+          vol += v;
+        }
+        pr.rest_volume = vol;
+        for (const auto& tet : pr.tets) {
+          const double v = tet_volume(R[tet[0]], R[tet[1]], R[tet[2]], R[tet[3]]);
+          for (int q : tet) t_.mass[q] += o_.density_kg_m3 * v / 4.0;
+        }
+        const double ev = E * vol;
+        for (int k = 0; k < 3; ++k) {
+          const int a = tri[k], b = tri[(k + 1) % 3];
+          const double sv = layer == 0 ? ev : plane_modulus(a, b) * vol;  // along the plane
+          add_share(t_.node(top, a), t_.node(top, b), o_.edge_share * sv / 6.0);
+          add_share(t_.node(bot, a), t_.node(bot, b), o_.edge_share * sv / 6.0);
+          const double vv = layer == 0 ? ev : plane_modulus(a, a) * vol;
+          add_share(t_.node(top, a), t_.node(bot, a), o_.vertical_share * vv / 3.0);
+          if (o_.diagonal_share > 0) {
+            add_share(t_.node(top, a), t_.node(bot, b), o_.diagonal_share * sv / 6.0);
+            add_share(t_.node(top, b), t_.node(bot, a), o_.diagonal_share * sv / 6.0);
+          }
+        }
+        t_.prisms.push_back(pr);
+      }
     }
-    for (int i = 0; i < n; ++i) {
-      if (!tissue.fixed[tissue.node(Surface::Bone, i)]) continue;
-      const double h = (F[i] - B[i]).norm();
-      tissue.sliding_plane_stiffness[i] = (1 - held[i]) * o.muscle_young_modulus_pa * area[i] / h;
+    return share;
+  }
+
+  // Skin membrane: each skin triangle's area x thickness x modulus, shared by its three edges.
+  [[nodiscard]] PairShares membrane_shares() const {
+    PairShares membrane;
+    if (!(o_.skin_young_modulus_pa > 0 && o_.skin_thickness_m > 0)) return membrane;
+    for (const Tri& tri : t_.triangles) {
+      const double A = triangle_area(S_[tri[0]], S_[tri[1]], S_[tri[2]]);
+      for (int k = 0; k < 3; ++k) {
+        membrane[std::minmax(tri[k], tri[(k + 1) % 3])] +=
+            o_.skin_young_modulus_pa * A * o_.skin_thickness_m / 3.0;
+      }
+    }
+    return membrane;
+  }
+
+  // One spring per node pair with a share, its stiffness calibrated in-plane (docs/MODEL.md).
+  void make_springs(const PairShares& share, const PairShares& membrane) {
+    const double kappa3 = 8.0 / (3.0 * o_.edge_share);
+    t_.springs.reserve(share.size());
+    for (const auto& [key, ev] : share) {
+      Spring sp;
+      sp.i = key.first;
+      sp.j = key.second;
+      sp.rest_length = (t_.rest[sp.i] - t_.rest[sp.j]).norm();
+      const int si = sp.i / n_, sj = sp.j / n_, vi = sp.i % n_, vj = sp.j % n_;
+      double c = kappa3 * ev / (sp.rest_length * sp.rest_length);
+      if (si == sj) {
+        sp.kind = si == 0   ? SpringKind::SkinEdge
+                  : si == 1 ? SpringKind::FasciaEdge
+                            : SpringKind::BoneEdge;
+        if (si == 0) {
+          auto it = membrane.find(std::minmax(vi, vj));
+          if (it != membrane.end())
+            c += (8.0 / 3.0) * it->second / (sp.rest_length * sp.rest_length);
+        }
+      } else {
+        const bool fat_layer = std::min(si, sj) == 0;
+        if (vi == vj) {
+          sp.kind = fat_layer ? SpringKind::FatVertical : SpringKind::MuscleVertical;
+        } else {
+          sp.kind = fat_layer ? SpringKind::FatDiagonal : SpringKind::MuscleDiagonal;
+        }
+      }
+      sp.stiffness = c;
+      t_.springs.push_back(sp);
     }
   }
+
+  // Fixed nodes: the bone (except under the red lip) and the face outline; and across the
+  // sliding plane, the stiffness that holds each fascia node over fixed bone at its height.
+  void fix_nodes() {
+    t_.fixed.assign(3 * n_, 0);
+    for (int i = 0; i < n_; ++i) {
+      const bool lip = !t_.face.lip.empty() && t_.face.lip[i] != LipPart::None;
+      if (!(lip && o_.free_lip_bone)) t_.fixed[t_.node(Surface::Bone, i)] = 1;
+    }
+    t_.sliding_plane_stiffness = sliding_plane_stiffness();
+    t_.outer_boundary = outer_boundary();
+    if (o_.hold_boundary) {
+      for (int v : t_.outer_boundary) {
+        for (int s = 0; s < 3; ++s) t_.fixed[s * n_ + v] = 1;
+      }
+    }
+    for (int i = 0; i < n_; ++i) {
+      if (t_.fixed[t_.node(Surface::Fascia, i)]) t_.sliding_plane_stiffness[i] = 0;
+    }
+  }
+
+  // A fascia node over fixed bone is held at its height by a column of the muscle layer (E A / h,
+  // A its third of the adjacent fascia triangles), less where the springs themselves still hold
+  // it (ligaments, the lip).
+  [[nodiscard]] std::vector<double> sliding_plane_stiffness() const {
+    std::vector<double> k(n_, 0.0);
+    if (!sliding()) return k;
+    std::vector<double> area(n_, 0.0);
+    for (const Tri& tri : t_.triangles) {
+      const double A = triangle_area(F_[tri[0]], F_[tri[1]], F_[tri[2]]);
+      for (int c = 0; c < 3; ++c) area[tri[c]] += A / 3.0;
+    }
+    for (int i = 0; i < n_; ++i) {
+      if (!t_.fixed[t_.node(Surface::Bone, i)]) continue;
+      const double h = (F_[i] - B_[i]).norm();
+      k[i] = (1 - held_[i]) * o_.muscle_young_modulus_pa * area[i] / h;
+    }
+    return k;
+  }
+
   // The outer boundary: the longest loop that holds no seam vertex.
-  std::vector<bool> seam(n, false);
-  for (const auto& [u, l] : tissue.face.seam_pairs) seam[u] = seam[l] = true;
-  const std::vector<int>* outer = nullptr;
-  for (const auto& loop : tissue.topology.boundary_loops) {
-    const bool has_seam = std::any_of(loop.begin(), loop.end(), [&](int v) { return seam[v]; });
-    if (!has_seam && (!outer || loop.size() > outer->size())) outer = &loop;
-  }
-  if (outer) tissue.outer_boundary = *outer;
-  if (o.hold_boundary) {
-    for (int v : tissue.outer_boundary) {
-      for (int s = 0; s < 3; ++s) tissue.fixed[s * n + v] = 1;
+  [[nodiscard]] std::vector<int> outer_boundary() const {
+    std::vector<bool> seam(n_, false);
+    for (const auto& [u, l] : t_.face.seam_pairs) seam[u] = seam[l] = true;
+    const std::vector<int>* outer = nullptr;
+    for (const auto& loop : t_.topology.boundary_loops) {
+      const bool has_seam = std::any_of(loop.begin(), loop.end(), [&](int v) { return seam[v]; });
+      if (!has_seam && (!outer || loop.size() > outer->size())) outer = &loop;
     }
+    return outer ? *outer : std::vector<int>();
   }
-  for (int i = 0; i < n; ++i) {
-    if (tissue.fixed[tissue.node(Surface::Fascia, i)]) tissue.sliding_plane_stiffness[i] = 0;
-  }
-  return tissue;
+
+  const Face& face_;
+  const TissueOptions& o_;
+  Tissue t_;
+  int n_ = 0;                  // skin vertices at the current level
+  std::vector<Vec3> S_;        // (n) skin positions [m]
+  std::vector<double> depth_;  // (n, face level) tissue depth [m]
+  std::vector<Vec3> Ns_, Nb_;  // (n, face level) smoothed normal; most normal direction
+  std::vector<double> blend_;  // (n, face level) weight of Nb_ in the offset direction
+  std::vector<Vec3> N_;        // (n, face level) offset direction (unit)
+  std::vector<bool> limited_;  // (n, face level) depth cut by curvature or folds
+  std::vector<Vec3> F_, B_;    // (n) fascia and bone positions [m]
+  std::vector<double> held_;   // (n) 1: muscle layer held to the bone; 0: free to slide
+};
+
+}  // namespace
+
+Tissue build_tissue(const Face& face, const TissueOptions& o) {
+  check_options(o);
+  return TissueBuilder(face, o).build();
 }
 
 TissueSummary summarize(const Tissue& t) {

@@ -273,7 +273,19 @@ class Model {
   std::vector<Mat3> carrier_rest_frame;           // (n) the frame's rest orthonormal basis
 
  private:
+  // The constructor's stages, in order: each fills the derived arrays the next ones read.
+  void init_volume_terms();
+  void init_nodes();
+  void init_lip_seams();
+  void add_inner_lip_rows();
+  void init_incidence();
+  void init_lip_stiffness();
+  void init_lip_bending();
+  void add_bend_stencil(Surface surf, int v, const std::vector<int>& ring);
+  void init_skull_stiffness();
   void init_jaw();
+  void find_jaw_channel();
+  void init_carriers(const JawMotion& j, const std::vector<int>& source);
   std::shared_ptr<const Tissue> tissue_;
   std::vector<MuscleLoad> muscles_;
   DynamicsOptions options_;

@@ -92,6 +92,10 @@ class Simulator {
   void reset_profile() { profile_ = {}; }
 
  private:
+  StepStats explicit_step(const State& state, State& next, const Controls& controls,
+                          const std::vector<double>& muscle_force_n);
+  StepStats implicit_step(const State& state, State& next,
+                          const std::vector<double>& muscle_force_n);
   // `tangent_redo`: a constant-matrix step solved again with the tangent matrix.
   StepStats minimize(const State& state, State& next, const std::vector<double>& muscle_force_n,
                      double h, bool inertia, bool tangent_redo = false);
