@@ -137,7 +137,8 @@ std::vector<Vec3> unit_normals(const std::vector<Vec3>& positions, const std::ve
   return n;
 }
 
-void check_mesh(const std::string& path, const MorphMesh& m) {
+// Positions, triangles and uv of the skin.
+void check_skin(const std::string& path, const MorphMesh& m) {
   const std::size_t n = m.positions.size();
   if (n == 0) throw file_error(path, "mesh " + quoted(m.name) + " has no vertices");
   if (m.triangles.empty()) throw file_error(path, "mesh " + quoted(m.name) + " has no triangles");
@@ -169,7 +170,11 @@ void check_mesh(const std::string& path, const MorphMesh& m) {
       throw file_error(path,
                        "mesh " + quoted(m.name) + " uv " + std::to_string(v) + " is not finite");
   }
-  std::set<std::string> names;
+}
+
+// The morph targets; `names` gets their names.
+void check_targets(const std::string& path, const MorphMesh& m, std::set<std::string>& names) {
+  const std::size_t n = m.positions.size();
   for (std::size_t k = 0; k < m.targets.size(); ++k) {
     const MorphTarget& t = m.targets[k];
     if (t.name.empty())
@@ -188,7 +193,11 @@ void check_mesh(const std::string& path, const MorphMesh& m) {
       }
     }
   }
-  std::set<std::string> target_names = names;
+}
+
+// The aliases; `names` (the targets') gets theirs.
+void check_aliases(const std::string& path, const MorphMesh& m, std::set<std::string>& names) {
+  const std::set<std::string> target_names = names;
   for (std::size_t k = 0; k < m.aliases.size(); ++k) {
     const MorphAlias& a = m.aliases[k];
     if (a.name.empty())
@@ -200,6 +209,9 @@ void check_mesh(const std::string& path, const MorphMesh& m) {
       throw file_error(path, "morph target alias " + quoted(a.name) + " names target " +
                                  quoted(a.target) + ", which the mesh lacks");
   }
+}
+
+void check_animations(const std::string& path, const MorphMesh& m) {
   std::set<std::string> anims;
   for (std::size_t k = 0; k < m.animations.size(); ++k) {
     const WeightAnimation& a = m.animations[k];
@@ -238,6 +250,9 @@ void check_mesh(const std::string& path, const MorphMesh& m) {
       }
     }
   }
+}
+
+void check_parts(const std::string& path, const MorphMesh& m) {
   std::set<std::string> parts{m.name};
   for (const RigidPart& p : m.parts) {
     const std::string what = "part " + quoted(p.name);
@@ -270,40 +285,70 @@ void check_mesh(const std::string& path, const MorphMesh& m) {
   }
 }
 
-}  // namespace
+void check_mesh(const std::string& path, const MorphMesh& m) {
+  check_skin(path, m);
+  std::set<std::string> names;
+  check_targets(path, m, names);
+  check_aliases(path, m, names);
+  check_animations(path, m);
+  check_parts(path, m);
+}
 
-void write_glb(const std::string& path, const MorphMesh& m) {
-  if (path.empty()) throw Error("write_glb: empty file name");
-  check_mesh(path, m);
-  const std::size_t n = m.positions.size();
-  GlbBuilder b;
-
-  std::vector<Float3> pos(n);
-  for (std::size_t v = 0; v < n; ++v) pos[v] = to_float3(m.positions[v]);
-  const std::vector<Vec3> normals = unit_normals(m.positions, m.triangles);
-  std::vector<Float3> nrm(n);
-  for (std::size_t v = 0; v < n; ++v) nrm[v] = to_float3(normals[v]);
+std::vector<std::uint32_t> index_list(const std::vector<Tri>& triangles) {
   std::vector<std::uint32_t> idx;
-  idx.reserve(3 * m.triangles.size());
-  for (const Tri& t : m.triangles)
+  idx.reserve(3 * triangles.size());
+  for (const Tri& t : triangles)
     for (int v : t) idx.push_back(static_cast<std::uint32_t>(v));
+  return idx;
+}
 
+std::vector<Float3> float3s(const std::vector<Vec3>& v) {
+  std::vector<Float3> out(v.size());
+  for (std::size_t i = 0; i < v.size(); ++i) out[i] = to_float3(v[i]);
+  return out;
+}
+
+// A TRIANGLES primitive: its indices, then POSITION (with min/max) and NORMAL, in that order.
+tinygltf::Primitive triangle_primitive(GlbBuilder& b, const std::vector<Float3>& pos,
+                                       const std::vector<Float3>& nrm,
+                                       const std::vector<Tri>& triangles) {
   tinygltf::Primitive prim;
   prim.mode = TINYGLTF_MODE_TRIANGLES;
-  prim.indices = b.add_indices(idx);
+  prim.indices = b.add_indices(index_list(triangles));
   prim.attributes["POSITION"] = b.add_vec3(pos, true);
   prim.attributes["NORMAL"] = b.add_vec3(nrm, false);
+  return prim;
+}
+
+// The skin's primitive: indices, POSITION, NORMAL and (with uv) TEXCOORD_0, v flipped for glTF.
+tinygltf::Primitive skin_primitive(GlbBuilder& b, const MorphMesh& m,
+                                   const std::vector<Vec3>& normals) {
+  const std::size_t n = m.positions.size();
+  tinygltf::Primitive prim =
+      triangle_primitive(b, float3s(m.positions), float3s(normals), m.triangles);
   if (!m.uv.empty()) {
     std::vector<std::array<float, 2>> uv(n);
     for (std::size_t v = 0; v < n; ++v)
       uv[v] = {static_cast<float>(m.uv[v].x()), static_cast<float>(1.0 - m.uv[v].y())};
     prim.attributes["TEXCOORD_0"] = b.add_vec2(uv);
   }
+  return prim;
+}
 
-  // Targets: POSITION deltas (with min/max: required), NORMAL deltas optional.
-  std::map<std::string, std::map<std::string, int>> by_name;
-  tinygltf::Value::Array target_names;
+// The mesh extras naming the morph targets, the aliases and the kinds.
+struct TargetNames {
+  tinygltf::Value::Array names;
   tinygltf::Value::Object kinds;
+  tinygltf::Value::Object aliases;
+};
+
+// Targets: POSITION deltas (with min/max: required), NORMAL deltas optional; an alias reuses
+// its target's accessors, so its data is not stored twice.
+TargetNames add_targets(GlbBuilder& b, const MorphMesh& m, const std::vector<Vec3>& normals,
+                        tinygltf::Primitive& prim) {
+  const std::size_t n = m.positions.size();
+  std::map<std::string, std::map<std::string, int>> by_name;
+  TargetNames out;
   for (const MorphTarget& t : m.targets) {
     std::vector<Float3> d(n);
     for (std::size_t v = 0; v < n; ++v) d[v] = to_float3(t.positions[v] - m.positions[v]);
@@ -316,124 +361,111 @@ void write_glb(const std::string& path, const MorphMesh& m) {
     }
     prim.targets.push_back(attrs);
     by_name[t.name] = attrs;
-    target_names.emplace_back(t.name);
-    if (!t.kind.empty()) kinds[t.name] = tinygltf::Value(t.kind);
+    out.names.emplace_back(t.name);
+    if (!t.kind.empty()) out.kinds[t.name] = tinygltf::Value(t.kind);
   }
-  tinygltf::Value::Object aliases;
   for (const MorphAlias& a : m.aliases) {
-    prim.targets.push_back(by_name.at(a.target));  // the same accessors: no copy of the data
-    target_names.emplace_back(a.name);
-    aliases[a.name] = tinygltf::Value(a.target);
-    kinds[a.name] = tinygltf::Value(std::string("alias"));
+    prim.targets.push_back(by_name.at(a.target));
+    out.names.emplace_back(a.name);
+    out.aliases[a.name] = tinygltf::Value(a.target);
+    out.kinds[a.name] = tinygltf::Value(std::string("alias"));
   }
-  const std::size_t num_targets = prim.targets.size();
+  return out;
+}
 
-  auto& model = b.model();
+tinygltf::Material skin_material() {
   tinygltf::Material mat;
   mat.name = "skin";
   mat.pbrMetallicRoughness.baseColorFactor = {0.80, 0.62, 0.54, 1.0};
   mat.pbrMetallicRoughness.metallicFactor = 0.0;
   mat.pbrMetallicRoughness.roughnessFactor = 0.6;
   mat.doubleSided = true;  // the face is an open surface
-  model.materials.push_back(mat);
-  prim.material = 0;
+  return mat;
+}
 
+tinygltf::Mesh skin_mesh(const MorphMesh& m, const tinygltf::Primitive& prim,
+                         const TargetNames& names) {
+  const std::size_t num_targets = prim.targets.size();
   tinygltf::Mesh mesh;
   mesh.name = m.name;
   mesh.primitives.push_back(prim);
   if (num_targets > 0) {
     mesh.weights.assign(num_targets, 0.0);
     tinygltf::Value::Object extras;
-    extras["targetNames"] = tinygltf::Value(target_names);
-    if (!aliases.empty()) extras["aliases"] = tinygltf::Value(aliases);
-    if (!kinds.empty()) extras["targetKinds"] = tinygltf::Value(kinds);
+    extras["targetNames"] = tinygltf::Value(names.names);
+    if (!names.aliases.empty()) extras["aliases"] = tinygltf::Value(names.aliases);
+    if (!names.kinds.empty()) extras["targetKinds"] = tinygltf::Value(names.kinds);
     mesh.extras = tinygltf::Value(extras);
   }
-  model.meshes.push_back(mesh);
+  return mesh;
+}
 
-  tinygltf::Node node;
-  node.name = m.name;
-  node.mesh = 0;
-  model.nodes.push_back(node);
-  tinygltf::Scene scene;
-  scene.name = "scene";
-  scene.nodes = {0};
-
-  // The rigid parts: a mesh, a material and a node each.
-  for (const RigidPart& p : m.parts) {
-    const std::size_t pn = p.positions.size();
-    std::vector<Float3> pp(pn), pnrm(pn);
-    for (std::size_t v = 0; v < pn; ++v) pp[v] = to_float3(p.positions[v]);
-    for (std::size_t v = 0; v < pn; ++v) pnrm[v] = to_float3(p.normals[v].normalized());
-    std::vector<std::uint32_t> pidx;
-    pidx.reserve(3 * p.triangles.size());
-    for (const Tri& t : p.triangles)
-      for (int v : t) pidx.push_back(static_cast<std::uint32_t>(v));
-    tinygltf::Primitive pr;
-    pr.mode = TINYGLTF_MODE_TRIANGLES;
-    pr.indices = b.add_indices(pidx);
-    pr.attributes["POSITION"] = b.add_vec3(pp, true);
-    pr.attributes["NORMAL"] = b.add_vec3(pnrm, false);
-    tinygltf::Mesh pm;
-    pm.name = p.name;
-    if (!p.target_name.empty()) {
-      std::vector<Float3> d(pn);
-      std::map<std::string, int> attrs;
-      for (std::size_t v = 0; v < pn; ++v) d[v] = to_float3(p.target_positions[v] - p.positions[v]);
-      attrs["POSITION"] = b.add_vec3(d, true);
-      for (std::size_t v = 0; v < pn; ++v)
-        d[v] = to_float3(p.target_normals[v].normalized() - p.normals[v].normalized());
-      attrs["NORMAL"] = b.add_vec3(d, false);
-      pr.targets.push_back(attrs);
-      pm.weights = {0.0};
-      tinygltf::Value::Object extras;
-      extras["targetNames"] =
-          tinygltf::Value(tinygltf::Value::Array{tinygltf::Value(p.target_name)});
-      pm.extras = tinygltf::Value(extras);
-    }
-    tinygltf::Material pmat;
-    pmat.name = p.name;
-    pmat.pbrMetallicRoughness.baseColorFactor = {p.colour[0], p.colour[1], p.colour[2],
-                                                 p.colour[3]};
-    pmat.pbrMetallicRoughness.metallicFactor = 0.0;
-    pmat.pbrMetallicRoughness.roughnessFactor = 0.4;
-    pr.material = static_cast<int>(model.materials.size());
-    model.materials.push_back(pmat);
-    pm.primitives.push_back(pr);
-    tinygltf::Node pnode;
-    pnode.name = p.name;
-    pnode.mesh = static_cast<int>(model.meshes.size());
-    model.meshes.push_back(pm);
-    scene.nodes.push_back(static_cast<int>(model.nodes.size()));
-    model.nodes.push_back(pnode);
+// A rigid part: a mesh (with its one target, if any), a material and a node in `scene`.
+void add_part(GlbBuilder& b, const RigidPart& p, tinygltf::Scene& scene) {
+  auto& model = b.model();
+  const std::size_t pn = p.positions.size();
+  std::vector<Float3> pnrm(pn);
+  for (std::size_t v = 0; v < pn; ++v) pnrm[v] = to_float3(p.normals[v].normalized());
+  tinygltf::Primitive pr = triangle_primitive(b, float3s(p.positions), pnrm, p.triangles);
+  tinygltf::Mesh pm;
+  pm.name = p.name;
+  if (!p.target_name.empty()) {
+    std::vector<Float3> d(pn);
+    std::map<std::string, int> attrs;
+    for (std::size_t v = 0; v < pn; ++v) d[v] = to_float3(p.target_positions[v] - p.positions[v]);
+    attrs["POSITION"] = b.add_vec3(d, true);
+    for (std::size_t v = 0; v < pn; ++v)
+      d[v] = to_float3(p.target_normals[v].normalized() - p.normals[v].normalized());
+    attrs["NORMAL"] = b.add_vec3(d, false);
+    pr.targets.push_back(attrs);
+    pm.weights = {0.0};
+    tinygltf::Value::Object extras;
+    extras["targetNames"] = tinygltf::Value(tinygltf::Value::Array{tinygltf::Value(p.target_name)});
+    pm.extras = tinygltf::Value(extras);
   }
-  model.scenes.push_back(scene);
-  model.defaultScene = 0;
+  tinygltf::Material pmat;
+  pmat.name = p.name;
+  pmat.pbrMetallicRoughness.baseColorFactor = {p.colour[0], p.colour[1], p.colour[2], p.colour[3]};
+  pmat.pbrMetallicRoughness.metallicFactor = 0.0;
+  pmat.pbrMetallicRoughness.roughnessFactor = 0.4;
+  pr.material = static_cast<int>(model.materials.size());
+  model.materials.push_back(pmat);
+  pm.primitives.push_back(pr);
+  tinygltf::Node pnode;
+  pnode.name = p.name;
+  pnode.mesh = static_cast<int>(model.meshes.size());
+  model.meshes.push_back(pm);
+  scene.nodes.push_back(static_cast<int>(model.nodes.size()));
+  model.nodes.push_back(pnode);
+}
 
-  for (const WeightAnimation& a : m.animations) {
-    std::vector<float> times(a.times_s.size());
-    std::vector<float> values;
-    values.reserve(a.times_s.size() * num_targets);
-    for (std::size_t i = 0; i < a.times_s.size(); ++i) {
-      times[i] = static_cast<float>(a.times_s[i]);
-      for (double w : a.weights[i]) values.push_back(static_cast<float>(w));
-      values.resize(values.size() + m.aliases.size(), 0.0f);  // aliases stay at 0
-    }
-    tinygltf::AnimationSampler s;
-    s.input = b.add_scalars(times, true);
-    s.output = b.add_scalars(values, false);
-    s.interpolation = "LINEAR";
-    tinygltf::AnimationChannel c;
-    c.sampler = 0;
-    c.target_node = 0;
-    c.target_path = "weights";
-    tinygltf::Animation anim;
-    anim.name = a.name;
-    anim.samplers.push_back(s);
-    anim.channels.push_back(c);
-    model.animations.push_back(anim);
+// A weight animation of the skin node (node 0); the aliases' weights stay at 0.
+void add_animation(GlbBuilder& b, const WeightAnimation& a, std::size_t num_targets,
+                   std::size_t num_aliases) {
+  std::vector<float> times(a.times_s.size());
+  std::vector<float> values;
+  values.reserve(a.times_s.size() * num_targets);
+  for (std::size_t i = 0; i < a.times_s.size(); ++i) {
+    times[i] = static_cast<float>(a.times_s[i]);
+    for (double w : a.weights[i]) values.push_back(static_cast<float>(w));
+    values.resize(values.size() + num_aliases, 0.0f);
   }
+  tinygltf::AnimationSampler s;
+  s.input = b.add_scalars(times, true);
+  s.output = b.add_scalars(values, false);
+  s.interpolation = "LINEAR";
+  tinygltf::AnimationChannel c;
+  c.sampler = 0;
+  c.target_node = 0;
+  c.target_path = "weights";
+  tinygltf::Animation anim;
+  anim.name = a.name;
+  anim.samplers.push_back(s);
+  anim.channels.push_back(c);
+  b.model().animations.push_back(anim);
+}
 
+void write_model(const std::string& path, tinygltf::Model& model) {
   tinygltf::TinyGLTF gltf;
   std::ostringstream bytes(std::ios::binary);
   if (!gltf.WriteGltfSceneToStream(&model, bytes, false, true))
@@ -444,6 +476,36 @@ void write_glb(const std::string& path, const MorphMesh& m) {
   out.write(data.data(), static_cast<std::streamsize>(data.size()));
   out.close();
   if (!out) throw file_error(path, "error while writing file");
+}
+
+}  // namespace
+
+// The buffer holds the skin's data, its targets', the parts' and the animations', in that order.
+void write_glb(const std::string& path, const MorphMesh& m) {
+  if (path.empty()) throw Error("write_glb: empty file name");
+  check_mesh(path, m);
+  GlbBuilder b;
+  const std::vector<Vec3> normals = unit_normals(m.positions, m.triangles);
+  tinygltf::Primitive prim = skin_primitive(b, m, normals);
+  const TargetNames names = add_targets(b, m, normals, prim);
+  const std::size_t num_targets = prim.targets.size();
+
+  auto& model = b.model();
+  model.materials.push_back(skin_material());
+  prim.material = 0;
+  model.meshes.push_back(skin_mesh(m, prim, names));
+  tinygltf::Node node;
+  node.name = m.name;
+  node.mesh = 0;
+  model.nodes.push_back(node);
+  tinygltf::Scene scene;
+  scene.name = "scene";
+  scene.nodes = {0};
+  for (const RigidPart& p : m.parts) add_part(b, p, scene);
+  model.scenes.push_back(scene);
+  model.defaultScene = 0;
+  for (const WeightAnimation& a : m.animations) add_animation(b, a, num_targets, m.aliases.size());
+  write_model(path, model);
 }
 
 }  // namespace sabiom

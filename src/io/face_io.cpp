@@ -121,20 +121,19 @@ std::vector<LipPart> mediapipe_lip_parts(const Topology& topo, const std::vector
   return part;
 }
 
-}  // namespace
+using LipContour = std::array<int, 11>;
 
-LipCut cut_lips(std::vector<Vec3>& positions, std::vector<Vec2>& uv,
-                const std::vector<Tri>& triangles) {
+// The triangles that do not span the mouth (all three vertices on the inner contours, with
+// vertices of both the upper and the lower one); the others are counted in `cut`.
+std::vector<Tri> triangles_off_the_mouth(int num_vertices, const std::vector<Tri>& triangles,
+                                         LipCut& cut) {
   using mediapipe::kInnerLowerLip;
   using mediapipe::kInnerUpperLip;
-  const int n0 = static_cast<int>(positions.size());
-  std::vector<int> side(n0, 0);  // 1 upper interior, 2 lower interior, 3 corner
+  std::vector<int> side(num_vertices, 0);  // 1 upper interior, 2 lower interior, 3 corner
   for (std::size_t k = 1; k + 1 < kInnerUpperLip.size(); ++k) side[kInnerUpperLip[k]] = 1;
   for (std::size_t k = 1; k + 1 < kInnerLowerLip.size(); ++k) side[kInnerLowerLip[k]] = 2;
   side[kInnerUpperLip.front()] = 3;
   side[kInnerUpperLip.back()] = 3;
-
-  LipCut cut;
   std::vector<Tri> kept;
   for (const Tri& t : triangles) {
     bool all_in = true, has_up = false, has_low = false;
@@ -149,9 +148,18 @@ LipCut cut_lips(std::vector<Vec3>& positions, std::vector<Vec2>& uv,
       kept.push_back(t);
     }
   }
+  return kept;
+}
 
+// Two new vertices (upper, lower) between each pair of inner contour points, the corners
+// shared: the seam `su` (upper) and `sl` (lower), in contour order.
+void add_seam(std::vector<Vec3>& positions, std::vector<Vec2>& uv, std::vector<int>& su,
+              std::vector<int>& sl, LipCut& cut) {
+  using mediapipe::kInnerLowerLip;
+  using mediapipe::kInnerUpperLip;
   const std::size_t m = kInnerUpperLip.size();  // 11 points, 9 interior
-  std::vector<int> su(m), sl(m);
+  su.assign(m, 0);
+  sl.assign(m, 0);
   su[0] = sl[0] = kInnerUpperLip.front();
   su[m - 1] = sl[m - 1] = kInnerUpperLip.back();
   for (std::size_t k = 1; k + 1 < m; ++k) {
@@ -167,25 +175,36 @@ LipCut cut_lips(std::vector<Vec3>& positions, std::vector<Vec2>& uv,
     }
     cut.seam_pairs.emplace_back(su[k], sl[k]);
   }
+}
 
-  auto strip = [&](const auto& contour, const std::vector<int>& seam) {
-    std::vector<Tri> tris;
-    tris.push_back({contour[0], contour[1], seam[1]});
-    for (std::size_t k = 1; k + 2 < m; ++k) {
-      tris.push_back({contour[k], contour[k + 1], seam[k + 1]});
-      tris.push_back({contour[k], seam[k + 1], seam[k]});
-    }
-    tris.push_back({contour[m - 2], contour[m - 1], seam[m - 2]});
-    // The kept triangle on the other side of contour edge (c1, c2) must traverse it oppositely.
-    if (has_directed(kept, contour[1], contour[2])) {
-      for (Tri& t : tris) flip(t);
-    }
-    return tris;
-  };
-  // The inner corners (78, 308) are tucked into a 180-degree fold of the canonical mesh (their
-  // two lip-side triangles face opposite ways). Open the fold: move each corner halfway from its
-  // lip-side neighbour toward the first seam vertex, so that the corner is a smooth end of the
-  // slit that subdivision and the tissue offset can follow.
+// The strip of triangles between a lip's inner contour and its side of the seam, oriented as
+// the kept triangles.
+std::vector<Tri> lip_strip(const LipContour& contour, const std::vector<int>& seam,
+                           const std::vector<Tri>& kept) {
+  const std::size_t m = contour.size();
+  std::vector<Tri> tris;
+  tris.push_back({contour[0], contour[1], seam[1]});
+  for (std::size_t k = 1; k + 2 < m; ++k) {
+    tris.push_back({contour[k], contour[k + 1], seam[k + 1]});
+    tris.push_back({contour[k], seam[k + 1], seam[k]});
+  }
+  tris.push_back({contour[m - 2], contour[m - 1], seam[m - 2]});
+  // The kept triangle on the other side of contour edge (c1, c2) must traverse it oppositely.
+  if (has_directed(kept, contour[1], contour[2])) {
+    for (Tri& t : tris) flip(t);
+  }
+  return tris;
+}
+
+// The inner corners (78, 308) are tucked into a 180-degree fold of the canonical mesh (their
+// two lip-side triangles face opposite ways). Open the fold: move each corner halfway from its
+// lip-side neighbour toward the first seam vertex, so that the corner is a smooth end of the
+// slit that subdivision and the tissue offset can follow.
+void open_corner_folds(std::vector<Vec3>& positions, const std::vector<Tri>& kept,
+                       const std::vector<int>& su) {
+  using mediapipe::kInnerLowerLip;
+  using mediapipe::kInnerUpperLip;
+  const std::size_t m = kInnerUpperLip.size();
   for (int end = 0; end < 2; ++end) {
     const int c = end == 0 ? kInnerUpperLip.front() : kInnerUpperLip.back();
     const int s1 = end == 0 ? su[1] : su[m - 2];
@@ -205,8 +224,20 @@ LipCut cut_lips(std::vector<Vec3>& positions, std::vector<Vec2>& uv,
     }
     if (count > 0) positions[c] = 0.5 * (outside / count + positions[s1]);
   }
-  const auto up = strip(kInnerUpperLip, su);
-  const auto low = strip(kInnerLowerLip, sl);
+}
+
+}  // namespace
+
+LipCut cut_lips(std::vector<Vec3>& positions, std::vector<Vec2>& uv,
+                const std::vector<Tri>& triangles) {
+  LipCut cut;
+  const std::vector<Tri> kept =
+      triangles_off_the_mouth(static_cast<int>(positions.size()), triangles, cut);
+  std::vector<int> su, sl;
+  add_seam(positions, uv, su, sl, cut);
+  open_corner_folds(positions, kept, su);
+  const auto up = lip_strip(mediapipe::kInnerUpperLip, su, kept);
+  const auto low = lip_strip(mediapipe::kInnerLowerLip, sl, kept);
   cut.triangles = kept;
   cut.triangles.insert(cut.triangles.end(), up.begin(), up.end());
   cut.triangles.insert(cut.triangles.end(), low.begin(), low.end());

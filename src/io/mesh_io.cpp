@@ -202,7 +202,14 @@ int resolve_obj_index(const std::string& path, std::string_view token, std::size
   return static_cast<int>(resolved);
 }
 
-TriMesh load_obj(const std::string& path, const std::string& data, double scale) {
+// Reads an OBJ file line by line: positions, texture coordinates and faces (fanned into
+// triangles); each vertex takes the texture coordinate of the first face corner that names one.
+struct ObjReader {
+  ObjReader(const std::string& p, const std::string& d, double s) : path(p), data(d), scale(s) {}
+
+  const std::string& path;
+  const std::string& data;
+  double scale;
   TriMesh mesh;
   std::vector<Vec2> texcoords;
   std::vector<int> vertex_texcoord;  // per vertex: texcoord of the first corner using it, or -1
@@ -213,7 +220,7 @@ TriMesh load_obj(const std::string& path, const std::string& data, double scale)
   long line_no = 0;
   std::size_t pos = 0;
 
-  auto next_line = [&](std::string_view& line) {
+  bool next_line(std::string_view& line) {
     if (pos >= data.size()) return false;
     std::size_t end = data.find('\n', pos);
     if (end == std::string::npos) end = data.size();
@@ -222,100 +229,124 @@ TriMesh load_obj(const std::string& path, const std::string& data, double scale)
     ++line_no;
     if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
     return true;
-  };
-
-  std::string_view line;
-  while (next_line(line)) {
-    const long first_line = line_no;
-    if (!line.empty() && line.back() == '\\') {  // line continuation
-      joined.assign(line.substr(0, line.size() - 1));
-      std::string_view more;
-      while (next_line(more)) {
-        const bool again = !more.empty() && more.back() == '\\';
-        joined += ' ';
-        joined.append(again ? more.substr(0, more.size() - 1) : more);
-        if (!again) break;
-      }
-      line = joined;
-    }
-    const std::size_t hash = line.find('#');
-    if (hash != std::string_view::npos) line = line.substr(0, hash);
-    split_whitespace(line, tokens);
-    if (tokens.empty()) continue;
-    const std::string_view kw = tokens[0];
-    const std::string where = "line " + std::to_string(first_line) + ": ";
-
-    auto number = [&](std::size_t i, const char* what) {
-      double v = 0.0;
-      const ParseResult r = parse_double(tokens[i], v);
-      if (r != ParseResult::kOk) {
-        throw file_error(
-            path,
-            where + (r == ParseResult::kOutOfRange ? "number out of range " : "malformed number ") +
-                quote_token(tokens[i]) + " in " + what);
-      }
-      return v;
-    };
-
-    if (kw == "v") {
-      if (tokens.size() < 4) throw file_error(path, where + "vertex needs 3 coordinates");
-      const Vec3 raw(number(1, "vertex"), number(2, "vertex"), number(3, "vertex"));
-      mesh.positions.push_back(finish_vertex(path, raw, scale, mesh.positions.size(),
-                                             " (line " + std::to_string(first_line) + ")"));
-      vertex_texcoord.push_back(-1);
-      if (mesh.positions.size() > kMaxInt) throw file_error(path, "too many vertices");
-    } else if (kw == "vt") {
-      if (tokens.size() < 2) throw file_error(path, where + "texture coordinate needs a value");
-      const double u = number(1, "texture coordinate");
-      const double v = tokens.size() >= 3 ? number(2, "texture coordinate") : 0.0;
-      texcoords.emplace_back(u, v);
-      if (texcoords.size() > kMaxInt) throw file_error(path, "too many texture coordinates");
-    } else if (kw == "f" || kw == "fo") {
-      const std::size_t face = face_count++;
-      if (tokens.size() < 4) {
-        throw file_error(path, where + "face " + std::to_string(face) + " has " +
-                                   std::to_string(tokens.size() - 1) +
-                                   " vertices (at least 3 needed)");
-      }
-      corners.clear();
-      for (std::size_t i = 1; i < tokens.size(); ++i) {
-        const std::string_view tok = tokens[i];
-        const std::size_t slash = tok.find('/');
-        const std::string_view vpart = tok.substr(0, slash);
-        std::array<int, 2> c{
-            resolve_obj_index(path, vpart, mesh.positions.size(), "vertex", first_line, face), -1};
-        if (slash != std::string_view::npos) {
-          std::string_view rest = tok.substr(slash + 1);
-          const std::string_view tpart = rest.substr(0, rest.find('/'));
-          if (!tpart.empty()) {
-            c[1] = resolve_obj_index(path, tpart, texcoords.size(), "texture coordinate",
-                                     first_line, face);
-          }
-        }
-        corners.push_back(c);
-      }
-      for (const auto& c : corners) {
-        if (c[1] >= 0 && vertex_texcoord[static_cast<std::size_t>(c[0])] < 0) {
-          vertex_texcoord[static_cast<std::size_t>(c[0])] = c[1];
-        }
-      }
-      for (std::size_t i = 1; i + 1 < corners.size(); ++i) {
-        mesh.triangles.push_back(Tri{corners[0][0], corners[i][0], corners[i + 1][0]});
-      }
-      if (mesh.triangles.size() > kMaxInt) throw file_error(path, "too many triangles");
-    }
-    // Everything else (vn, vp, g, o, s, usemtl, mtllib, l, p, ...) is irrelevant here.
   }
 
-  check_not_empty(path, mesh);
-  if (!texcoords.empty()) {
-    mesh.uv.assign(mesh.positions.size(), Vec2::Zero());
-    for (std::size_t i = 0; i < mesh.positions.size(); ++i) {
-      if (vertex_texcoord[i] >= 0)
-        mesh.uv[i] = texcoords[static_cast<std::size_t>(vertex_texcoord[i])];
+  // `line` with the lines it continues (a trailing backslash) appended.
+  std::string_view join_continued(std::string_view line) {
+    if (line.empty() || line.back() != '\\') return line;
+    joined.assign(line.substr(0, line.size() - 1));
+    std::string_view more;
+    while (next_line(more)) {
+      const bool again = !more.empty() && more.back() == '\\';
+      joined += ' ';
+      joined.append(again ? more.substr(0, more.size() - 1) : more);
+      if (!again) break;
     }
+    return joined;
   }
-  return mesh;
+
+  double number(std::size_t i, const char* what, const std::string& where) const {
+    double v = 0.0;
+    const ParseResult r = parse_double(tokens[i], v);
+    if (r != ParseResult::kOk) {
+      throw file_error(
+          path, where +
+                    (r == ParseResult::kOutOfRange ? "number out of range " : "malformed number ") +
+                    quote_token(tokens[i]) + " in " + what);
+    }
+    return v;
+  }
+
+  void read_vertex(const std::string& where, long first_line) {
+    if (tokens.size() < 4) throw file_error(path, where + "vertex needs 3 coordinates");
+    const Vec3 raw(number(1, "vertex", where), number(2, "vertex", where),
+                   number(3, "vertex", where));
+    mesh.positions.push_back(finish_vertex(path, raw, scale, mesh.positions.size(),
+                                           " (line " + std::to_string(first_line) + ")"));
+    vertex_texcoord.push_back(-1);
+    if (mesh.positions.size() > kMaxInt) throw file_error(path, "too many vertices");
+  }
+
+  void read_texcoord(const std::string& where) {
+    if (tokens.size() < 2) throw file_error(path, where + "texture coordinate needs a value");
+    const double u = number(1, "texture coordinate", where);
+    const double v = tokens.size() >= 3 ? number(2, "texture coordinate", where) : 0.0;
+    texcoords.emplace_back(u, v);
+    if (texcoords.size() > kMaxInt) throw file_error(path, "too many texture coordinates");
+  }
+
+  // One face corner "v", "v/vt", "v//vn" or "v/vt/vn": its vertex and texcoord (or -1).
+  std::array<int, 2> corner(std::string_view tok, long first_line, std::size_t face) const {
+    const std::size_t slash = tok.find('/');
+    const std::string_view vpart = tok.substr(0, slash);
+    std::array<int, 2> c{
+        resolve_obj_index(path, vpart, mesh.positions.size(), "vertex", first_line, face), -1};
+    if (slash != std::string_view::npos) {
+      std::string_view rest = tok.substr(slash + 1);
+      const std::string_view tpart = rest.substr(0, rest.find('/'));
+      if (!tpart.empty()) {
+        c[1] = resolve_obj_index(path, tpart, texcoords.size(), "texture coordinate", first_line,
+                                 face);
+      }
+    }
+    return c;
+  }
+
+  void read_face(const std::string& where, long first_line) {
+    const std::size_t face = face_count++;
+    if (tokens.size() < 4) {
+      throw file_error(path, where + "face " + std::to_string(face) + " has " +
+                                 std::to_string(tokens.size() - 1) +
+                                 " vertices (at least 3 needed)");
+    }
+    corners.clear();
+    for (std::size_t i = 1; i < tokens.size(); ++i)
+      corners.push_back(corner(tokens[i], first_line, face));
+    for (const auto& c : corners) {
+      if (c[1] >= 0 && vertex_texcoord[static_cast<std::size_t>(c[0])] < 0) {
+        vertex_texcoord[static_cast<std::size_t>(c[0])] = c[1];
+      }
+    }
+    for (std::size_t i = 1; i + 1 < corners.size(); ++i) {
+      mesh.triangles.push_back(Tri{corners[0][0], corners[i][0], corners[i + 1][0]});
+    }
+    if (mesh.triangles.size() > kMaxInt) throw file_error(path, "too many triangles");
+  }
+
+  TriMesh read() {
+    std::string_view line;
+    while (next_line(line)) {
+      const long first_line = line_no;
+      line = join_continued(line);
+      const std::size_t hash = line.find('#');
+      if (hash != std::string_view::npos) line = line.substr(0, hash);
+      split_whitespace(line, tokens);
+      if (tokens.empty()) continue;
+      const std::string_view kw = tokens[0];
+      const std::string where = "line " + std::to_string(first_line) + ": ";
+      if (kw == "v") {
+        read_vertex(where, first_line);
+      } else if (kw == "vt") {
+        read_texcoord(where);
+      } else if (kw == "f" || kw == "fo") {
+        read_face(where, first_line);
+      }
+      // Everything else (vn, vp, g, o, s, usemtl, mtllib, l, p, ...) is irrelevant here.
+    }
+    check_not_empty(path, mesh);
+    if (!texcoords.empty()) {
+      mesh.uv.assign(mesh.positions.size(), Vec2::Zero());
+      for (std::size_t i = 0; i < mesh.positions.size(); ++i) {
+        if (vertex_texcoord[i] >= 0)
+          mesh.uv[i] = texcoords[static_cast<std::size_t>(vertex_texcoord[i])];
+      }
+    }
+    return std::move(mesh);
+  }
+};
+
+TriMesh load_obj(const std::string& path, const std::string& data, double scale) {
+  return ObjReader(path, data, scale).read();
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -506,9 +537,56 @@ int find_property(const PlyElement& e, std::initializer_list<std::string_view> n
   return -1;
 }
 
-TriMesh load_ply(const std::string& path, const std::string& data, double scale) {
-  // Header.
+struct PlyHeader {
   std::vector<PlyElement> elements;
+  PlyFormat format = PlyFormat::kAscii;
+  std::size_t body = 0;  // where the data section starts
+  long lines = 0;        // header lines, end_header included
+};
+
+PlyFormat parse_ply_format(const std::string& path, const std::string& where,
+                           const std::vector<std::string_view>& tokens) {
+  if (tokens.size() < 2) throw file_error(path, where + "missing format");
+  if (tokens[1] == "ascii") return PlyFormat::kAscii;
+  if (tokens[1] == "binary_little_endian") return PlyFormat::kBinaryLittleEndian;
+  if (tokens[1] == "binary_big_endian") return PlyFormat::kBinaryBigEndian;
+  throw file_error(path, where + "unknown format " + quote_token(tokens[1]));
+}
+
+PlyElement parse_ply_element(const std::string& path, const std::string& where,
+                             const std::vector<std::string_view>& tokens) {
+  if (tokens.size() < 3) throw file_error(path, where + "element needs a name and a count");
+  PlyElement e;
+  e.name = std::string(tokens[1]);
+  std::int64_t count = 0;
+  if (parse_int64(tokens[2], count) != ParseResult::kOk || count < 0) {
+    throw file_error(path, where + "invalid element count " + quote_token(tokens[2]));
+  }
+  e.count = static_cast<std::uint64_t>(count);
+  return e;
+}
+
+PlyProperty parse_ply_property(const std::string& path, const std::string& where,
+                               const std::vector<std::string_view>& tokens) {
+  PlyProperty p;
+  if (tokens.size() >= 2 && tokens[1] == "list") {
+    if (tokens.size() < 5 || !parse_ply_type(tokens[2], p.count_type) ||
+        !parse_ply_type(tokens[3], p.type) || !ply_type_is_integer(p.count_type)) {
+      throw file_error(path, where + "malformed list property");
+    }
+    p.is_list = true;
+    p.name = std::string(tokens[4]);
+  } else {
+    if (tokens.size() < 3 || !parse_ply_type(tokens[1], p.type)) {
+      throw file_error(path, where + "malformed property");
+    }
+    p.name = std::string(tokens[2]);
+  }
+  return p;
+}
+
+PlyHeader parse_ply_header(const std::string& path, const std::string& data) {
+  PlyHeader h;
   std::optional<PlyFormat> format;
   std::vector<std::string_view> tokens;
   std::size_t pos = 0;
@@ -535,98 +613,109 @@ TriMesh load_ply(const std::string& path, const std::string& data, double scale)
     } else if (kw == "comment" || kw == "obj_info") {
       continue;
     } else if (kw == "format") {
-      if (tokens.size() < 2) throw file_error(path, where + "missing format");
-      if (tokens[1] == "ascii") {
-        format = PlyFormat::kAscii;
-      } else if (tokens[1] == "binary_little_endian") {
-        format = PlyFormat::kBinaryLittleEndian;
-      } else if (tokens[1] == "binary_big_endian") {
-        format = PlyFormat::kBinaryBigEndian;
-      } else {
-        throw file_error(path, where + "unknown format " + quote_token(tokens[1]));
-      }
+      format = parse_ply_format(path, where, tokens);
     } else if (kw == "element") {
-      if (tokens.size() < 3) throw file_error(path, where + "element needs a name and a count");
-      PlyElement e;
-      e.name = std::string(tokens[1]);
-      std::int64_t count = 0;
-      if (parse_int64(tokens[2], count) != ParseResult::kOk || count < 0) {
-        throw file_error(path, where + "invalid element count " + quote_token(tokens[2]));
-      }
-      e.count = static_cast<std::uint64_t>(count);
-      elements.push_back(std::move(e));
+      h.elements.push_back(parse_ply_element(path, where, tokens));
     } else if (kw == "property") {
-      if (elements.empty()) throw file_error(path, where + "property before any element");
-      PlyProperty p;
-      if (tokens.size() >= 2 && tokens[1] == "list") {
-        if (tokens.size() < 5 || !parse_ply_type(tokens[2], p.count_type) ||
-            !parse_ply_type(tokens[3], p.type) || !ply_type_is_integer(p.count_type)) {
-          throw file_error(path, where + "malformed list property");
-        }
-        p.is_list = true;
-        p.name = std::string(tokens[4]);
-      } else {
-        if (tokens.size() < 3 || !parse_ply_type(tokens[1], p.type)) {
-          throw file_error(path, where + "malformed property");
-        }
-        p.name = std::string(tokens[2]);
-      }
-      elements.back().properties.push_back(std::move(p));
+      if (h.elements.empty()) throw file_error(path, where + "property before any element");
+      h.elements.back().properties.push_back(parse_ply_property(path, where, tokens));
     } else {
       throw file_error(path, where + "unknown header keyword " + quote_token(kw));
     }
   }
   if (!ended) throw file_error(path, "truncated PLY header (no end_header)");
   if (!format) throw file_error(path, "PLY header has no format line");
+  h.format = *format;
+  h.body = pos;
+  h.lines = line_no;
+  return h;
+}
 
-  // Which elements and properties carry the mesh.
-  int vertex_el = -1;
-  int face_el = -1;
+// Which elements and properties carry the mesh (-1: none).
+struct PlyLayout {
+  int vertex_el = -1, face_el = -1;
+  int px = -1, py = -1, pz = -1, pu = -1, pv = -1;
+  int pf = -1;  // the face element's vertex index list
+  std::uint64_t num_vertices = 0;
+};
+
+PlyLayout find_ply_layout(const std::string& path, const std::vector<PlyElement>& elements) {
+  PlyLayout l;
   for (std::size_t i = 0; i < elements.size(); ++i) {
-    if (elements[i].name == "vertex" && vertex_el < 0) vertex_el = static_cast<int>(i);
-    if (elements[i].name == "face" && face_el < 0) face_el = static_cast<int>(i);
+    if (elements[i].name == "vertex" && l.vertex_el < 0) l.vertex_el = static_cast<int>(i);
+    if (elements[i].name == "face" && l.face_el < 0) l.face_el = static_cast<int>(i);
   }
-  if (vertex_el < 0 || elements[static_cast<std::size_t>(vertex_el)].count == 0) {
+  if (l.vertex_el < 0 || elements[static_cast<std::size_t>(l.vertex_el)].count == 0) {
     throw file_error(path, "no vertices");
   }
-  const PlyElement& vel = elements[static_cast<std::size_t>(vertex_el)];
-  const int px = find_property(vel, {"x"}, false);
-  const int py = find_property(vel, {"y"}, false);
-  const int pz = find_property(vel, {"z"}, false);
-  if (px < 0 || py < 0 || pz < 0) throw file_error(path, "PLY vertex element lacks x, y or z");
-  int pu = find_property(vel, {"u", "s", "texture_u", "texture_s"}, false);
-  int pv = find_property(vel, {"v", "t", "texture_v", "texture_t"}, false);
-  if (pu < 0 || pv < 0) pu = pv = -1;
+  const PlyElement& vel = elements[static_cast<std::size_t>(l.vertex_el)];
+  l.px = find_property(vel, {"x"}, false);
+  l.py = find_property(vel, {"y"}, false);
+  l.pz = find_property(vel, {"z"}, false);
+  if (l.px < 0 || l.py < 0 || l.pz < 0) {
+    throw file_error(path, "PLY vertex element lacks x, y or z");
+  }
+  l.pu = find_property(vel, {"u", "s", "texture_u", "texture_s"}, false);
+  l.pv = find_property(vel, {"v", "t", "texture_v", "texture_t"}, false);
+  if (l.pu < 0 || l.pv < 0) l.pu = l.pv = -1;
   if (vel.count > kMaxInt) {
     throw file_error(path, "PLY header announces " + std::to_string(vel.count) +
                                " vertices, more than the " + std::to_string(kMaxInt) +
                                " a mesh can hold");
   }
-  const std::uint64_t num_vertices = vel.count;
-
-  int pf = -1;
-  if (face_el >= 0) {
-    const PlyElement& fel = elements[static_cast<std::size_t>(face_el)];
-    pf = find_property(fel, {"vertex_indices", "vertex_index"}, true);
-    if (pf < 0 && fel.count > 0) {
+  l.num_vertices = vel.count;
+  if (l.face_el >= 0) {
+    const PlyElement& fel = elements[static_cast<std::size_t>(l.face_el)];
+    l.pf = find_property(fel, {"vertex_indices", "vertex_index"}, true);
+    if (l.pf < 0 && fel.count > 0) {
       throw file_error(path, "PLY face element has no vertex_indices list");
     }
   }
+  return l;
+}
+
+// Reads the `n` vertex indices of face `item` and fans them into triangles.
+void read_ply_face(const std::string& path, PlyReader& reader, PlyType type, std::uint64_t n,
+                   std::uint64_t item, std::uint64_t num_vertices, std::vector<int>& corners,
+                   TriMesh& mesh) {
+  if (n < 3) {
+    throw file_error(path, "face " + std::to_string(item) + " has " + std::to_string(n) +
+                               " vertices (at least 3 needed)");
+  }
+  corners.clear();
+  for (std::uint64_t k = 0; k < n; ++k) {
+    const double idx = reader.read(type);
+    if (!(idx >= 0.0 && idx < static_cast<double>(num_vertices)) || idx != std::floor(idx)) {
+      throw file_error(path, "face " + std::to_string(item) + ": vertex index " + fmt_g9(idx) +
+                                 " is out of range [0, " + std::to_string(num_vertices) + ")");
+    }
+    corners.push_back(static_cast<int>(idx));
+  }
+  for (std::size_t k = 1; k + 1 < corners.size(); ++k) {
+    mesh.triangles.push_back(Tri{corners[0], corners[k], corners[k + 1]});
+  }
+  if (mesh.triangles.size() > kMaxInt) throw file_error(path, "too many triangles");
+}
+
+TriMesh load_ply(const std::string& path, const std::string& data, double scale) {
+  const PlyHeader header = parse_ply_header(path, data);
+  const std::vector<PlyElement>& elements = header.elements;
+  const PlyLayout l = find_ply_layout(path, elements);
 
   // Data.
   TriMesh mesh;
-  const std::string_view body = std::string_view(data).substr(pos);
-  const std::uint64_t reserve = std::min<std::uint64_t>(num_vertices, body.size());
+  const std::string_view body = std::string_view(data).substr(header.body);
+  const std::uint64_t reserve = std::min<std::uint64_t>(l.num_vertices, body.size());
   mesh.positions.reserve(static_cast<std::size_t>(reserve));
-  if (pu >= 0) mesh.uv.reserve(static_cast<std::size_t>(reserve));
-  PlyReader reader(path, body, *format, line_no + 1);
+  if (l.pu >= 0) mesh.uv.reserve(static_cast<std::size_t>(reserve));
+  PlyReader reader(path, body, header.format, header.lines + 1);
   std::vector<double> values;
   std::vector<int> corners;
   for (std::size_t ei = 0; ei < elements.size(); ++ei) {
     const PlyElement& el = elements[ei];
     if (el.properties.empty()) continue;
-    const bool is_vertex = static_cast<int>(ei) == vertex_el;
-    const bool is_face = static_cast<int>(ei) == face_el;
+    const bool is_vertex = static_cast<int>(ei) == l.vertex_el;
+    const bool is_face = static_cast<int>(ei) == l.face_el;
     values.assign(el.properties.size(), 0.0);
     for (std::uint64_t item = 0; item < el.count; ++item) {
       reader.set_item(&el.name, item, el.count);
@@ -637,34 +726,17 @@ TriMesh load_ply(const std::string& path, const std::string& data, double scale)
           continue;
         }
         const std::uint64_t n = reader.read_count(prop.count_type);
-        if (!is_face || static_cast<int>(pi) != pf) {
+        if (!is_face || static_cast<int>(pi) != l.pf) {
           reader.skip(prop.type, n);
           continue;
         }
-        if (n < 3) {
-          throw file_error(path, "face " + std::to_string(item) + " has " + std::to_string(n) +
-                                     " vertices (at least 3 needed)");
-        }
-        corners.clear();
-        for (std::uint64_t k = 0; k < n; ++k) {
-          const double idx = reader.read(prop.type);
-          if (!(idx >= 0.0 && idx < static_cast<double>(num_vertices)) || idx != std::floor(idx)) {
-            throw file_error(path, "face " + std::to_string(item) + ": vertex index " +
-                                       fmt_g9(idx) + " is out of range [0, " +
-                                       std::to_string(num_vertices) + ")");
-          }
-          corners.push_back(static_cast<int>(idx));
-        }
-        for (std::size_t k = 1; k + 1 < corners.size(); ++k) {
-          mesh.triangles.push_back(Tri{corners[0], corners[k], corners[k + 1]});
-        }
-        if (mesh.triangles.size() > kMaxInt) throw file_error(path, "too many triangles");
+        read_ply_face(path, reader, prop.type, n, item, l.num_vertices, corners, mesh);
       }
       if (is_vertex) {
         const auto at = [&](int i) { return values[static_cast<std::size_t>(i)]; };
-        mesh.positions.push_back(
-            finish_vertex(path, Vec3(at(px), at(py), at(pz)), scale, mesh.positions.size(), ""));
-        if (pu >= 0) mesh.uv.emplace_back(at(pu), at(pv));
+        mesh.positions.push_back(finish_vertex(path, Vec3(at(l.px), at(l.py), at(l.pz)), scale,
+                                               mesh.positions.size(), ""));
+        if (l.pu >= 0) mesh.uv.emplace_back(at(l.pu), at(l.pv));
       }
     }
   }
@@ -895,7 +967,8 @@ std::string trim(std::string s) {
   return s.substr(i);
 }
 
-TriMesh load_gltf(const std::string& path, const std::string& data, bool binary, double scale) {
+// Parses glTF (JSON) or GLB with tinygltf, images skipped; errors name the file.
+tinygltf::Model parse_gltf_model(const std::string& path, const std::string& data, bool binary) {
   if (data.size() >= std::numeric_limits<unsigned int>::max()) {
     throw file_error(path, "glTF file too large");
   }
@@ -928,26 +1001,22 @@ TriMesh load_gltf(const std::string& path, const std::string& data, bool binary,
     err = trim(err);
     throw file_error(path, "invalid glTF: " + (err.empty() ? std::string("cannot parse") : err));
   }
+  return model;
+}
+
+// The first TRIANGLES primitive of the first mesh.
+const tinygltf::Primitive& first_triangles(const std::string& path, const tinygltf::Model& model) {
   if (model.meshes.empty()) throw file_error(path, "glTF file has no meshes");
-
-  const tinygltf::Mesh& gmesh = model.meshes[0];
-  const tinygltf::Primitive* prim = nullptr;
-  for (const tinygltf::Primitive& p : gmesh.primitives) {
-    if (p.mode == TINYGLTF_MODE_TRIANGLES || p.mode == -1) {
-      prim = &p;
-      break;
-    }
+  for (const tinygltf::Primitive& p : model.meshes[0].primitives) {
+    if (p.mode == TINYGLTF_MODE_TRIANGLES || p.mode == -1) return p;
   }
-  if (prim == nullptr) throw file_error(path, "first glTF mesh has no TRIANGLES primitive");
-  const auto pos_it = prim->attributes.find("POSITION");
-  if (pos_it == prim->attributes.end()) throw file_error(path, "glTF primitive has no POSITION");
-  const AccessorView pos =
-      view_accessor(path, model, pos_it->second, "POSITION", TINYGLTF_TYPE_VEC3);
-  if (pos.count == 0) throw file_error(path, "no vertices");
-  if (pos.count > kMaxInt) throw file_error(path, "too many vertices");
+  throw file_error(path, "first glTF mesh has no TRIANGLES primitive");
+}
 
+// The positions, placed by the world transform of the mesh's node and scaled.
+void read_gltf_positions(const std::string& path, const tinygltf::Model& model,
+                         const AccessorView& pos, double scale, TriMesh& mesh) {
   const Eigen::Matrix4d world = mesh_world_transform(path, model, 0);
-  TriMesh mesh;
   mesh.positions.reserve(pos.count);
   for (std::size_t i = 0; i < pos.count; ++i) {
     const Vec3 raw(component(pos, i, 0), component(pos, i, 1), component(pos, i, 2));
@@ -958,51 +1027,72 @@ TriMesh load_gltf(const std::string& path, const std::string& data, bool binary,
     const Vec3 p = (world * raw.homogeneous()).head<3>();
     mesh.positions.push_back(finish_vertex(path, p, scale, i, ""));
   }
+}
 
-  const auto uv_it = prim->attributes.find("TEXCOORD_0");
-  if (uv_it != prim->attributes.end()) {
-    const AccessorView uv =
-        view_accessor(path, model, uv_it->second, "TEXCOORD_0", TINYGLTF_TYPE_VEC2);
-    if (uv.count != pos.count) {
-      throw file_error(path, "TEXCOORD_0 has " + std::to_string(uv.count) +
-                                 " entries but POSITION has " + std::to_string(pos.count));
-    }
-    mesh.uv.reserve(uv.count);
-    for (std::size_t i = 0; i < uv.count; ++i)
-      mesh.uv.emplace_back(component(uv, i, 0), component(uv, i, 1));
+void read_gltf_uv(const std::string& path, const tinygltf::Model& model,
+                  const tinygltf::Primitive& prim, std::size_t num_vertices, TriMesh& mesh) {
+  const auto uv_it = prim.attributes.find("TEXCOORD_0");
+  if (uv_it == prim.attributes.end()) return;
+  const AccessorView uv =
+      view_accessor(path, model, uv_it->second, "TEXCOORD_0", TINYGLTF_TYPE_VEC2);
+  if (uv.count != num_vertices) {
+    throw file_error(path, "TEXCOORD_0 has " + std::to_string(uv.count) +
+                               " entries but POSITION has " + std::to_string(num_vertices));
   }
+  mesh.uv.reserve(uv.count);
+  for (std::size_t i = 0; i < uv.count; ++i)
+    mesh.uv.emplace_back(component(uv, i, 0), component(uv, i, 1));
+}
 
-  if (prim->indices >= 0) {
-    const AccessorView idx =
-        view_accessor(path, model, prim->indices, "indices", TINYGLTF_TYPE_SCALAR);
-    if (idx.component_type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
-        idx.component_type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
-        idx.component_type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT) {
-      throw file_error(path, "glTF indices must be unsigned integers");
-    }
-    if (idx.count % 3 != 0) {
-      throw file_error(path,
-                       "glTF index count " + std::to_string(idx.count) + " is not a multiple of 3");
-    }
-    check_counts(path, pos.count, idx.count / 3);
-    const AccessorView raw_idx = [&] {
-      AccessorView v = idx;
-      v.normalized = false;
-      return v;
-    }();
-    mesh.triangles.reserve(idx.count / 3);
-    for (std::size_t t = 0; t < idx.count / 3; ++t) {
-      Tri tri{};
-      for (int k = 0; k < 3; ++k) {
-        const double i = component(raw_idx, 3 * t + static_cast<std::size_t>(k), 0);
-        if (i >= static_cast<double>(pos.count)) {
-          throw file_error(path, "triangle " + std::to_string(t) + ": vertex index " + fmt_g9(i) +
-                                     " is out of range [0, " + std::to_string(pos.count) + ")");
-        }
-        tri[static_cast<std::size_t>(k)] = static_cast<int>(i);
+// The triangles of an indexed primitive.
+void read_gltf_indices(const std::string& path, const tinygltf::Model& model, int indices,
+                       std::size_t num_vertices, TriMesh& mesh) {
+  const AccessorView idx = view_accessor(path, model, indices, "indices", TINYGLTF_TYPE_SCALAR);
+  if (idx.component_type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
+      idx.component_type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+      idx.component_type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT) {
+    throw file_error(path, "glTF indices must be unsigned integers");
+  }
+  if (idx.count % 3 != 0) {
+    throw file_error(path,
+                     "glTF index count " + std::to_string(idx.count) + " is not a multiple of 3");
+  }
+  check_counts(path, num_vertices, idx.count / 3);
+  const AccessorView raw_idx = [&] {
+    AccessorView v = idx;
+    v.normalized = false;
+    return v;
+  }();
+  mesh.triangles.reserve(idx.count / 3);
+  for (std::size_t t = 0; t < idx.count / 3; ++t) {
+    Tri tri{};
+    for (int k = 0; k < 3; ++k) {
+      const double i = component(raw_idx, 3 * t + static_cast<std::size_t>(k), 0);
+      if (i >= static_cast<double>(num_vertices)) {
+        throw file_error(path, "triangle " + std::to_string(t) + ": vertex index " + fmt_g9(i) +
+                                   " is out of range [0, " + std::to_string(num_vertices) + ")");
       }
-      mesh.triangles.push_back(tri);
+      tri[static_cast<std::size_t>(k)] = static_cast<int>(i);
     }
+    mesh.triangles.push_back(tri);
+  }
+}
+
+TriMesh load_gltf(const std::string& path, const std::string& data, bool binary, double scale) {
+  const tinygltf::Model model = parse_gltf_model(path, data, binary);
+  const tinygltf::Primitive& prim = first_triangles(path, model);
+  const auto pos_it = prim.attributes.find("POSITION");
+  if (pos_it == prim.attributes.end()) throw file_error(path, "glTF primitive has no POSITION");
+  const AccessorView pos =
+      view_accessor(path, model, pos_it->second, "POSITION", TINYGLTF_TYPE_VEC3);
+  if (pos.count == 0) throw file_error(path, "no vertices");
+  if (pos.count > kMaxInt) throw file_error(path, "too many vertices");
+
+  TriMesh mesh;
+  read_gltf_positions(path, model, pos, scale, mesh);
+  read_gltf_uv(path, model, prim, pos.count, mesh);
+  if (prim.indices >= 0) {
+    read_gltf_indices(path, model, prim.indices, pos.count, mesh);
   } else {
     if (pos.count % 3 != 0) {
       throw file_error(path, "glTF primitive without indices has " + std::to_string(pos.count) +
