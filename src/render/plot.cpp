@@ -165,11 +165,11 @@ double figure_height(const Figure& figure, const PlotOptions& o) {
   return title_band(figure, o) + static_cast<double>(figure.panels.size()) * panel_block(o) + 8;
 }
 
-std::string to_svg(const Figure& figure, const PlotOptions& o) {
-  const std::vector<PanelLayout> layouts = layout_figure(figure, o);
-  const double W = o.width_px, H = figure_height(figure, o);
+namespace {
+
+void svg_header(std::ostringstream& s, const Figure& figure, const PlotOptions& o, double W,
+                double H) {
   const std::string fs = num(o.font_px);
-  std::ostringstream s;
   s << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
     << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << num(W) << "\" height=\"" << num(H)
     << "\" viewBox=\"0 0 " << num(W) << " " << num(H)
@@ -180,6 +180,10 @@ std::string to_svg(const Figure& figure, const PlotOptions& o) {
     s << "<text class=\"figure-title\" x=\"" << num(W / 2) << "\" y=\"" << num(o.title_px * 0.7)
       << "\" text-anchor=\"middle\" font-size=\"" << num(o.font_px * 1.35)
       << "\" font-weight=\"bold\">" << escape(figure.title) << "</text>\n";
+}
+
+// A clip path per panel: the series stay inside their plot area.
+void svg_clip_paths(std::ostringstream& s, const std::vector<PanelLayout>& layouts) {
   s << "<defs>\n";
   for (std::size_t p = 0; p < layouts.size(); ++p) {
     const PanelLayout& l = layouts[p];
@@ -187,92 +191,125 @@ std::string to_svg(const Figure& figure, const PlotOptions& o) {
       << "\" width=\"" << num(l.width) << "\" height=\"" << num(l.height) << "\"/></clipPath>\n";
   }
   s << "</defs>\n";
-  for (std::size_t p = 0; p < layouts.size(); ++p) {
-    const PlotPanel& panel = figure.panels[p];
-    const PanelLayout& l = layouts[p];
-    const double bottom = l.top + l.height, right = l.left + l.width;
-    s << "<g class=\"panel\">\n";
-    if (!panel.title.empty())
-      s << "<text class=\"panel-title\" x=\"" << num(l.left) << "\" y=\"" << num(l.top - 10)
-        << "\" font-weight=\"bold\">" << escape(panel.title) << "</text>\n";
-    // Grid and ticks.
-    const double xstep = l.x_ticks.size() > 1 ? l.x_ticks[1] - l.x_ticks[0] : l.x_max - l.x_min;
-    const double ystep = l.y_ticks.size() > 1 ? l.y_ticks[1] - l.y_ticks[0] : l.y_max - l.y_min;
-    s << "<g class=\"grid\" stroke=\"#e0e0e0\" stroke-width=\"1\">\n";
-    for (double v : l.x_ticks)
-      s << "<line x1=\"" << num(l.map_x(v)) << "\" y1=\"" << num(l.top) << "\" x2=\""
-        << num(l.map_x(v)) << "\" y2=\"" << num(bottom) << "\"/>\n";
-    for (double v : l.y_ticks)
-      s << "<line x1=\"" << num(l.left) << "\" y1=\"" << num(l.map_y(v)) << "\" x2=\"" << num(right)
-        << "\" y2=\"" << num(l.map_y(v)) << "\"/>\n";
-    s << "</g>\n";
-    s << "<g class=\"x-ticks\" text-anchor=\"middle\">\n";
-    for (double v : l.x_ticks)
-      s << "<line x1=\"" << num(l.map_x(v)) << "\" y1=\"" << num(bottom) << "\" x2=\""
-        << num(l.map_x(v)) << "\" y2=\"" << num(bottom + 5) << "\" stroke=\"#333\"/><text x=\""
-        << num(l.map_x(v)) << "\" y=\"" << num(bottom + 6 + o.font_px) << "\">"
-        << tick_label(v, xstep) << "</text>\n";
-    s << "</g>\n";
-    s << "<g class=\"y-ticks\" text-anchor=\"end\">\n";
-    for (double v : l.y_ticks)
-      s << "<line x1=\"" << num(l.left - 5) << "\" y1=\"" << num(l.map_y(v)) << "\" x2=\""
-        << num(l.left) << "\" y2=\"" << num(l.map_y(v)) << "\" stroke=\"#333\"/><text x=\""
-        << num(l.left - 8) << "\" y=\"" << num(l.map_y(v) + 0.35 * o.font_px) << "\">"
-        << tick_label(v, ystep) << "</text>\n";
-    s << "</g>\n";
-    s << "<text class=\"x-title\" x=\"" << num(l.left + l.width / 2) << "\" y=\""
-      << num(bottom + 10 + 2.2 * o.font_px) << "\" text-anchor=\"middle\">"
-      << escape(panel.x.title()) << "</text>\n";
-    const double ty_x = l.left - 8 - 4.2 * o.font_px, ty_y = l.top + l.height / 2;
-    s << "<text class=\"y-title\" transform=\"translate(" << num(ty_x) << " " << num(ty_y)
-      << ") rotate(-90)\" text-anchor=\"middle\">" << escape(panel.y.title()) << "</text>\n";
-    // Series.
-    std::vector<std::string> colours;
-    int next_colour = 0;
-    for (const PlotSeries& ser : panel.series)
-      colours.push_back(!ser.color.empty()
-                            ? ser.color
-                            : kColours[static_cast<std::size_t>(next_colour++) % kColours.size()]);
-    for (std::size_t k = 0; k < panel.series.size(); ++k) {
-      const PlotSeries& ser = panel.series[k];
-      std::size_t i = 0;
-      while (i < ser.x.size()) {
-        while (i < ser.x.size() && !(std::isfinite(ser.x[i]) && std::isfinite(ser.y[i]))) ++i;
-        if (i == ser.x.size()) break;
-        s << "<polyline class=\"series\" data-series=\"" << escape(ser.name)
-          << "\" fill=\"none\" stroke=\"" << escape(colours[k]) << "\" stroke-width=\"1.8\""
-          << (ser.dashed ? " stroke-dasharray=\"6 4\"" : "") << " clip-path=\"url(#clip" << p
-          << ")\" points=\"";
-        bool first = true;
-        for (; i < ser.x.size() && std::isfinite(ser.x[i]) && std::isfinite(ser.y[i]); ++i) {
-          s << (first ? "" : " ") << num(l.map_x(ser.x[i])) << "," << num(l.map_y(ser.y[i]));
-          first = false;
-        }
-        s << "\"/>\n";
+}
+
+// Grid, ticks with labels and the axis titles.
+void svg_axes(std::ostringstream& s, const PlotPanel& panel, const PanelLayout& l,
+              const PlotOptions& o) {
+  const double bottom = l.top + l.height, right = l.left + l.width;
+  // Grid and ticks.
+  const double xstep = l.x_ticks.size() > 1 ? l.x_ticks[1] - l.x_ticks[0] : l.x_max - l.x_min;
+  const double ystep = l.y_ticks.size() > 1 ? l.y_ticks[1] - l.y_ticks[0] : l.y_max - l.y_min;
+  s << "<g class=\"grid\" stroke=\"#e0e0e0\" stroke-width=\"1\">\n";
+  for (double v : l.x_ticks)
+    s << "<line x1=\"" << num(l.map_x(v)) << "\" y1=\"" << num(l.top) << "\" x2=\""
+      << num(l.map_x(v)) << "\" y2=\"" << num(bottom) << "\"/>\n";
+  for (double v : l.y_ticks)
+    s << "<line x1=\"" << num(l.left) << "\" y1=\"" << num(l.map_y(v)) << "\" x2=\"" << num(right)
+      << "\" y2=\"" << num(l.map_y(v)) << "\"/>\n";
+  s << "</g>\n";
+  s << "<g class=\"x-ticks\" text-anchor=\"middle\">\n";
+  for (double v : l.x_ticks)
+    s << "<line x1=\"" << num(l.map_x(v)) << "\" y1=\"" << num(bottom) << "\" x2=\""
+      << num(l.map_x(v)) << "\" y2=\"" << num(bottom + 5) << "\" stroke=\"#333\"/><text x=\""
+      << num(l.map_x(v)) << "\" y=\"" << num(bottom + 6 + o.font_px) << "\">"
+      << tick_label(v, xstep) << "</text>\n";
+  s << "</g>\n";
+  s << "<g class=\"y-ticks\" text-anchor=\"end\">\n";
+  for (double v : l.y_ticks)
+    s << "<line x1=\"" << num(l.left - 5) << "\" y1=\"" << num(l.map_y(v)) << "\" x2=\""
+      << num(l.left) << "\" y2=\"" << num(l.map_y(v)) << "\" stroke=\"#333\"/><text x=\""
+      << num(l.left - 8) << "\" y=\"" << num(l.map_y(v) + 0.35 * o.font_px) << "\">"
+      << tick_label(v, ystep) << "</text>\n";
+  s << "</g>\n";
+  s << "<text class=\"x-title\" x=\"" << num(l.left + l.width / 2) << "\" y=\""
+    << num(bottom + 10 + 2.2 * o.font_px) << "\" text-anchor=\"middle\">" << escape(panel.x.title())
+    << "</text>\n";
+  const double ty_x = l.left - 8 - 4.2 * o.font_px, ty_y = l.top + l.height / 2;
+  s << "<text class=\"y-title\" transform=\"translate(" << num(ty_x) << " " << num(ty_y)
+    << ") rotate(-90)\" text-anchor=\"middle\">" << escape(panel.y.title()) << "</text>\n";
+}
+
+// A colour per series: its own, or the next of the palette.
+std::vector<std::string> series_colours(const PlotPanel& panel) {
+  std::vector<std::string> colours;
+  int next_colour = 0;
+  for (const PlotSeries& ser : panel.series)
+    colours.push_back(!ser.color.empty()
+                          ? ser.color
+                          : kColours[static_cast<std::size_t>(next_colour++) % kColours.size()]);
+  return colours;
+}
+
+// A polyline per run of finite points, clipped to panel `p`.
+void svg_series(std::ostringstream& s, const PlotPanel& panel, const PanelLayout& l,
+                const std::vector<std::string>& colours, std::size_t p) {
+  for (std::size_t k = 0; k < panel.series.size(); ++k) {
+    const PlotSeries& ser = panel.series[k];
+    std::size_t i = 0;
+    while (i < ser.x.size()) {
+      while (i < ser.x.size() && !(std::isfinite(ser.x[i]) && std::isfinite(ser.y[i]))) ++i;
+      if (i == ser.x.size()) break;
+      s << "<polyline class=\"series\" data-series=\"" << escape(ser.name)
+        << "\" fill=\"none\" stroke=\"" << escape(colours[k]) << "\" stroke-width=\"1.8\""
+        << (ser.dashed ? " stroke-dasharray=\"6 4\"" : "") << " clip-path=\"url(#clip" << p
+        << ")\" points=\"";
+      bool first = true;
+      for (; i < ser.x.size() && std::isfinite(ser.x[i]) && std::isfinite(ser.y[i]); ++i) {
+        s << (first ? "" : " ") << num(l.map_x(ser.x[i])) << "," << num(l.map_y(ser.y[i]));
+        first = false;
       }
+      s << "\"/>\n";
     }
-    if (panel.series.empty())
-      s << "<text x=\"" << num(l.left + l.width / 2) << "\" y=\"" << num(l.top + l.height / 2)
-        << "\" text-anchor=\"middle\" fill=\"#888\">no data</text>\n";
-    s << "<rect class=\"plot-area\" x=\"" << num(l.left) << "\" y=\"" << num(l.top) << "\" width=\""
-      << num(l.width) << "\" height=\"" << num(l.height)
-      << "\" fill=\"none\" stroke=\"#333\" stroke-width=\"1\"/>\n";
-    if (o.legend && !panel.series.empty()) {
-      s << "<g class=\"legend\">\n";
-      const double lx = right + 14, row = o.font_px * 1.45;
-      for (std::size_t k = 0; k < panel.series.size(); ++k) {
-        const double y = l.top + 8 + row * static_cast<double>(k);
-        s << "<line x1=\"" << num(lx) << "\" y1=\"" << num(y) << "\" x2=\"" << num(lx + 26)
-          << "\" y2=\"" << num(y) << "\" stroke=\"" << escape(colours[k])
-          << "\" stroke-width=\"2.2\""
-          << (panel.series[k].dashed ? " stroke-dasharray=\"6 4\"" : "") << "/><text x=\""
-          << num(lx + 32) << "\" y=\"" << num(y + 0.35 * o.font_px) << "\">"
-          << escape(panel.series[k].name) << "</text>\n";
-      }
-      s << "</g>\n";
+  }
+}
+
+void svg_legend(std::ostringstream& s, const PlotPanel& panel, const PanelLayout& l,
+                const PlotOptions& o, const std::vector<std::string>& colours) {
+  const double right = l.left + l.width;
+  if (o.legend && !panel.series.empty()) {
+    s << "<g class=\"legend\">\n";
+    const double lx = right + 14, row = o.font_px * 1.45;
+    for (std::size_t k = 0; k < panel.series.size(); ++k) {
+      const double y = l.top + 8 + row * static_cast<double>(k);
+      s << "<line x1=\"" << num(lx) << "\" y1=\"" << num(y) << "\" x2=\"" << num(lx + 26)
+        << "\" y2=\"" << num(y) << "\" stroke=\"" << escape(colours[k]) << "\" stroke-width=\"2.2\""
+        << (panel.series[k].dashed ? " stroke-dasharray=\"6 4\"" : "") << "/><text x=\""
+        << num(lx + 32) << "\" y=\"" << num(y + 0.35 * o.font_px) << "\">"
+        << escape(panel.series[k].name) << "</text>\n";
     }
     s << "</g>\n";
   }
+}
+
+void svg_panel(std::ostringstream& s, const PlotPanel& panel, const PanelLayout& l,
+               const PlotOptions& o, std::size_t p) {
+  s << "<g class=\"panel\">\n";
+  if (!panel.title.empty())
+    s << "<text class=\"panel-title\" x=\"" << num(l.left) << "\" y=\"" << num(l.top - 10)
+      << "\" font-weight=\"bold\">" << escape(panel.title) << "</text>\n";
+  svg_axes(s, panel, l, o);
+  const std::vector<std::string> colours = series_colours(panel);
+  svg_series(s, panel, l, colours, p);
+  if (panel.series.empty())
+    s << "<text x=\"" << num(l.left + l.width / 2) << "\" y=\"" << num(l.top + l.height / 2)
+      << "\" text-anchor=\"middle\" fill=\"#888\">no data</text>\n";
+  s << "<rect class=\"plot-area\" x=\"" << num(l.left) << "\" y=\"" << num(l.top) << "\" width=\""
+    << num(l.width) << "\" height=\"" << num(l.height)
+    << "\" fill=\"none\" stroke=\"#333\" stroke-width=\"1\"/>\n";
+  svg_legend(s, panel, l, o, colours);
+  s << "</g>\n";
+}
+
+}  // namespace
+
+std::string to_svg(const Figure& figure, const PlotOptions& o) {
+  const std::vector<PanelLayout> layouts = layout_figure(figure, o);
+  const double W = o.width_px, H = figure_height(figure, o);
+  std::ostringstream s;
+  svg_header(s, figure, o, W, H);
+  svg_clip_paths(s, layouts);
+  for (std::size_t p = 0; p < layouts.size(); ++p) svg_panel(s, figure.panels[p], layouts[p], o, p);
   s << "</svg>\n";
   return s.str();
 }

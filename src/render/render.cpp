@@ -490,9 +490,11 @@ Camera render_camera(const Tissue& tissue, const RenderOptions& o, int width, in
   return view_camera(tissue, o.view, static_cast<double>(width) / std::max(height, 1), o.fov_y_deg);
 }
 
-Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorXd* reference,
-                 const Rig* rig, const std::vector<double>* activations, const RenderOptions& o,
-                 const Camera& camera) {
+namespace {
+
+void check_scene_inputs(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorXd* reference,
+                        const Rig* rig, const std::vector<double>* activations,
+                        const RenderOptions& o) {
   check_pose(t, x, "pose");
   if (reference) check_pose(t, *reference, "reference pose");
   if (o.heatmap && !reference)
@@ -503,8 +505,12 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
       << " muscles";
     throw Error(s.str());
   }
-  const Layers& L = o.layers;
-  const bool muscles = L.muscles && rig != nullptr;
+}
+
+// Background, lighting and the heat map's range (from the skin's largest displacement when the
+// options give none).
+Scene empty_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorXd* reference,
+                  const RenderOptions& o) {
   Scene scene;
   scene.background = o.background;
   scene.lighting = o.lighting;
@@ -516,44 +522,59 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
     scene.scalar_min = 0;
     scene.scalar_max = nice_ceiling(d.empty() ? 0.0 : *std::max_element(d.begin(), d.end()));
   }
+  return scene;
+}
 
-  // Which shown surfaces have something deeper shown (and so get cut away).
-  const bool below_skin = L.fascia || L.bone || muscles;
-  const bool below_fascia = L.bone || muscles;
-  Cutaway cut = o.cutaway;
-  if (cut == Cutaway::Auto) {
-    cut = (L.skin && (L.fascia || L.bone)) || (!L.skin && L.fascia && below_fascia) ? Cutaway::Clip
-          : (muscles && (L.skin || L.fascia)) ? Cutaway::Transparent
-                                              : Cutaway::None;
-  }
-  // Clip planes through the camera's target, normal to the image's right direction: the outer
-  // surface loses the image's right half, each deeper one a band further out.
-  // `into`: the image direction of the cut-away side: the image's right (the subject's left) in
-  // the frontal views and custom cameras, the face's front in the lateral ones.
-  Vec3 into = camera.right();
-  if (!o.camera && (o.view == View::Left || o.view == View::Right)) {
-    const Vec3 f = camera.forward();
-    const Vec3 front = Vec3::UnitZ() - f * f.z();
-    if (front.norm() > 1e-6) into = front.normalized();
-  }
+// Clip planes through the camera's target, normal to the image's right direction: the outer
+// surface loses the image's right half, each deeper one a band further out.
+struct CutPlanes {
+  Vec3 into;  // the image direction of the cut-away side
+  Vec3 target;
   double half_width = 0;
-  for (int v = 0; v < t.n; ++v)
-    half_width = std::max(half_width, (t.rest[v] - camera.target).dot(into));
-  auto clip_at = [&](int step) {
+
+  // `into`: the image's right (the subject's left) in the frontal views and custom cameras, the
+  // face's front in the lateral ones.
+  CutPlanes(const Tissue& t, const Camera& camera, const RenderOptions& o)
+      : into(camera.right()), target(camera.target) {
+    if (!o.camera && (o.view == View::Left || o.view == View::Right)) {
+      const Vec3 f = camera.forward();
+      const Vec3 front = Vec3::UnitZ() - f * f.z();
+      if (front.norm() > 1e-6) into = front.normalized();
+    }
+    for (int v = 0; v < t.n; ++v)
+      half_width = std::max(half_width, (t.rest[v] - camera.target).dot(into));
+  }
+
+  Eigen::Vector4d at(int step) const {
     const double offset = step * 0.35 * half_width;
     // (Element by element: GCC 12 with AVX reports the comma initialiser's 4-wide packet
     // reads of a Vec3 as out of bounds.)
-    Eigen::Vector4d plane(-into.x(), -into.y(), -into.z(), into.dot(camera.target) + offset);
+    Eigen::Vector4d plane(-into.x(), -into.y(), -into.z(), into.dot(target) + offset);
     return plane;
-  };
+  }
+};
 
-  struct Layer {
-    Surface surface;
-    bool shown, has_below;
-    Rgba colour;
-    float specular, shininess, wrap;
-  };
-  const std::array<Layer, 3> layers = {{
+struct SurfaceLayer {
+  Surface surface;
+  bool shown, has_below;
+  Rgba colour;
+  float specular, shininess, wrap;
+};
+
+// The skin as drawn, for the mouth cavity; `opaque_uncut`: whether it hides what is inside.
+struct SkinShown {
+  std::vector<Vec3> positions, normals;
+  bool opaque_uncut = false;
+};
+
+// The shown surfaces, bone first; the ones with something deeper shown are cut away.
+SkinShown add_surfaces(Scene& scene, const Tissue& t, const Eigen::VectorXd& x,
+                       const Eigen::VectorXd* reference, const RenderOptions& o, bool muscles,
+                       Cutaway cut, const CutPlanes& planes) {
+  const Layers& L = o.layers;
+  const bool below_skin = L.fascia || L.bone || muscles;
+  const bool below_fascia = L.bone || muscles;
+  const std::array<SurfaceLayer, 3> layers = {{
       {Surface::Bone, L.bone, false, {214, 205, 182, 255}, 0.1f, 16.0f, 0.05f},
       {Surface::Fascia, L.fascia, below_fascia, {214, 168, 120, 255}, 0.18f, 20.0f, 0.2f},
       {Surface::Skin, L.skin, below_skin, o.skin_colour, 0.22f, 24.0f, 0.3f},
@@ -563,10 +584,9 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
   for (int i = 2; i >= 0; --i) {
     if (layers[i].shown && layers[i].has_below) rank[i] = outer_rank++;
   }
-  std::vector<Vec3> skin_now, skin_normals;
-  bool skin_opaque_uncut = false;
+  SkinShown skin;
   for (int i = 0; i < 3; ++i) {
-    const Layer& layer = layers[i];
+    const SurfaceLayer& layer = layers[i];
     if (!layer.shown) continue;
     SceneMesh m;
     m.positions = surface_positions(t, x, layer.surface);
@@ -581,69 +601,104 @@ Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorX
       const auto d = surface_displacement_mm(t, x, *reference, layer.surface);
       m.scalars.assign(d.begin(), d.end());
     }
-    if (layer.has_below && cut == Cutaway::Clip) m.clip_plane = clip_at(rank[i]);
+    if (layer.has_below && cut == Cutaway::Clip) m.clip_plane = planes.at(rank[i]);
     if (layer.has_below && cut == Cutaway::Transparent) m.opacity = i == 2 ? 0.55f : 0.65f;
     if (layer.surface == Surface::Skin && !o.heatmap &&
         t.face.lip.size() == static_cast<std::size_t>(t.n))
       m.colours = lip_colours(t, o.skin_colour, o.lip_colour);
     if (layer.surface == Surface::Skin) {
-      skin_now = m.positions;
-      skin_normals = m.normals;
-      skin_opaque_uncut = !m.clip_plane && m.opacity >= 1.0f;
+      skin.positions = m.positions;
+      skin.normals = m.normals;
+      skin.opaque_uncut = !m.clip_plane && m.opacity >= 1.0f;
     }
     scene.meshes.push_back(std::move(m));
   }
-  const bool teeth = o.teeth && rig && !rig->teeth->empty() && L.skin && skin_opaque_uncut;
-  if (teeth) {
-    for (const TeethRow& row : rig->teeth->rows) {
-      TeethMesh tm = row_mesh(row, row_motion(row, x));
-      SceneMesh m;
-      m.positions = std::move(tm.positions);
-      m.normals = std::move(tm.normals);
-      m.triangles = std::move(tm.triangles);
-      m.colour = o.teeth_colour;
-      m.specular = 0.35f;
-      m.shininess = 40;
-      m.wrap = 0.2f;
-      scene.meshes.insert(scene.meshes.begin(), std::move(m));
-    }
+  return skin;
+}
+
+// The teeth rows, drawn first.
+void add_teeth(Scene& scene, const Teeth& teeth, const Eigen::VectorXd& x, const RenderOptions& o) {
+  for (const TeethRow& row : teeth.rows) {
+    TeethMesh tm = row_mesh(row, row_motion(row, x));
+    SceneMesh m;
+    m.positions = std::move(tm.positions);
+    m.normals = std::move(tm.normals);
+    m.triangles = std::move(tm.triangles);
+    m.colour = o.teeth_colour;
+    m.specular = 0.35f;
+    m.shininess = 40;
+    m.wrap = 0.2f;
+    scene.meshes.insert(scene.meshes.begin(), std::move(m));
   }
-  if (o.mouth_cavity && L.skin && skin_opaque_uncut) {
+}
+
+// A cylinder per muscle (the lip muscles: a chain along their middle contour), coloured by
+// activation; `keep` clips them to one side.
+void add_muscles(Scene& scene, const Tissue& t, const Eigen::VectorXd& x, const Rig& rig,
+                 const std::vector<double>* activations, const RenderOptions& o,
+                 const std::optional<Eigen::Vector4d>& keep) {
+  for (std::size_t k = 0; k < rig.muscles.size(); ++k) {
+    const Muscle& mu = rig.muscles[k];
+    if (mu.kind == MuscleKind::Jaw) continue;  // a channel, not a muscle to draw
+    auto add = [&](const Vec3& a, const Vec3& b, double radius_m) {
+      SceneCylinder c;
+      c.muscle = static_cast<int>(k);
+      c.a = a;
+      c.b = b;
+      c.radius_m = o.muscle_radius_scale * radius_m;
+      c.colour = activation_colour(activations ? (*activations)[k] : 0.0);
+      c.clip_plane = keep;
+      scene.cylinders.push_back(c);
+    };
+    if (mu.contours.empty()) {
+      add(mu.a + anchor_shift(t, x, mu.a, mu.a_vertices),
+          mu.b + anchor_shift(t, x, mu.b, mu.b_vertices),
+          mu.radius_m > 0 ? mu.radius_m : 0.5 * mu.width_m);
+      continue;
+    }
+    // Fibres along the lips: the middle contour, as a chain of thin cylinders on the fascia.
+    const std::vector<int>& path = mu.contours[mu.contours.size() / 2];
+    for (std::size_t q = 1; q < path.size(); ++q)
+      add(x.segment<3>(3 * t.node(Surface::Fascia, path[q - 1])),
+          x.segment<3>(3 * t.node(Surface::Fascia, path[q])), 0.5 * mu.thickness_m);
+  }
+}
+
+}  // namespace
+
+Scene make_scene(const Tissue& t, const Eigen::VectorXd& x, const Eigen::VectorXd* reference,
+                 const Rig* rig, const std::vector<double>* activations, const RenderOptions& o,
+                 const Camera& camera) {
+  check_scene_inputs(t, x, reference, rig, activations, o);
+  const Layers& L = o.layers;
+  const bool muscles = L.muscles && rig != nullptr;
+  Scene scene = empty_scene(t, x, reference, o);
+
+  // Which shown surfaces have something deeper shown (and so get cut away).
+  const bool below_fascia = L.bone || muscles;
+  Cutaway cut = o.cutaway;
+  if (cut == Cutaway::Auto) {
+    cut = (L.skin && (L.fascia || L.bone)) || (!L.skin && L.fascia && below_fascia) ? Cutaway::Clip
+          : (muscles && (L.skin || L.fascia)) ? Cutaway::Transparent
+                                              : Cutaway::None;
+  }
+  const CutPlanes planes(t, camera, o);
+  const SkinShown skin = add_surfaces(scene, t, x, reference, o, muscles, cut, planes);
+  const bool teeth = o.teeth && rig && !rig->teeth->empty() && L.skin && skin.opaque_uncut;
+  if (teeth) add_teeth(scene, *rig->teeth, x, o);
+  if (o.mouth_cavity && L.skin && skin.opaque_uncut) {
     // Behind the teeth when there are some (a cavity in front of them would hide them).
     SceneMesh cavity =
-        teeth ? mouth_interior(*rig->teeth, x) : mouth_cavity(t, skin_now, skin_normals);
+        teeth ? mouth_interior(*rig->teeth, x) : mouth_cavity(t, skin.positions, skin.normals);
     if (!cavity.triangles.empty()) scene.meshes.insert(scene.meshes.begin(), std::move(cavity));
   }
   if (muscles) {
     std::optional<Eigen::Vector4d> keep;   // only on the cut-away side: elsewhere they would
     if (cut == Cutaway::Clip && L.skin) {  // poke through the skin
+      const Vec3& into = planes.into;
       keep = Eigen::Vector4d(into.x(), into.y(), into.z(), -into.dot(camera.target));
     }
-    for (std::size_t k = 0; k < rig->muscles.size(); ++k) {
-      const Muscle& mu = rig->muscles[k];
-      if (mu.kind == MuscleKind::Jaw) continue;  // a channel, not a muscle to draw
-      auto add = [&](const Vec3& a, const Vec3& b, double radius_m) {
-        SceneCylinder c;
-        c.muscle = static_cast<int>(k);
-        c.a = a;
-        c.b = b;
-        c.radius_m = o.muscle_radius_scale * radius_m;
-        c.colour = activation_colour(activations ? (*activations)[k] : 0.0);
-        c.clip_plane = keep;
-        scene.cylinders.push_back(c);
-      };
-      if (mu.contours.empty()) {
-        add(mu.a + anchor_shift(t, x, mu.a, mu.a_vertices),
-            mu.b + anchor_shift(t, x, mu.b, mu.b_vertices),
-            mu.radius_m > 0 ? mu.radius_m : 0.5 * mu.width_m);
-        continue;
-      }
-      // Fibres along the lips: the middle contour, as a chain of thin cylinders on the fascia.
-      const std::vector<int>& path = mu.contours[mu.contours.size() / 2];
-      for (std::size_t q = 1; q < path.size(); ++q)
-        add(x.segment<3>(3 * t.node(Surface::Fascia, path[q - 1])),
-            x.segment<3>(3 * t.node(Surface::Fascia, path[q])), 0.5 * mu.thickness_m);
-    }
+    add_muscles(scene, t, x, *rig, activations, o, keep);
   }
   return scene;
 }

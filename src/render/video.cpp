@@ -136,6 +136,100 @@ struct VideoWriter::Impl {
       if (err < 0) fail("cannot write", err);
     }
   }
+
+  void open_container() {
+    int err = avformat_alloc_output_context2(&fmt, nullptr, nullptr, path.c_str());
+    if (err < 0 || fmt == nullptr) {
+      fmt = nullptr;
+      err = avformat_alloc_output_context2(&fmt, nullptr, "mp4", path.c_str());
+      if (err < 0 || fmt == nullptr) fail("cannot set up the MP4 container", err);
+    }
+  }
+
+  // libx264 unless the options ask for MPEG-4 (or for H.264 that this libav lacks).
+  const AVCodec* find_codec() {
+    const AVCodec* codec = nullptr;
+    if (opt.codec != VideoCodec::Mpeg4) codec = avcodec_find_encoder_by_name("libx264");
+    if (codec == nullptr && opt.codec == VideoCodec::H264)
+      fail(
+          "the H.264 encoder libx264 is missing from this libav (install libavcodec with x264, "
+          "or choose the mpeg4 codec)",
+          0);
+    if (codec == nullptr) codec = avcodec_find_encoder(AV_CODEC_ID_MPEG4);
+    if (codec == nullptr) fail("neither libx264 nor the MPEG-4 encoder is in this libav", 0);
+    encoder = codec->name;
+    return codec;
+  }
+
+  void open_encoder(const AVCodec* codec) {
+    const bool x264 = encoder == "libx264";
+    stream = avformat_new_stream(fmt, nullptr);
+    enc = avcodec_alloc_context3(codec);
+    if (stream == nullptr || enc == nullptr) fail("out of memory", AVERROR(ENOMEM));
+    const AVRational rate = av_d2q(opt.fps, 100000);
+    AVCodecContext* c = enc;
+    c->width = cw;
+    c->height = ch;
+    c->pix_fmt = AV_PIX_FMT_YUV420P;
+    c->time_base = av_inv_q(rate);
+    c->framerate = rate;
+    c->sample_aspect_ratio = AVRational{1, 1};
+    c->gop_size = std::max(1, static_cast<int>(std::lround(2 * opt.fps)));
+    c->color_range = AVCOL_RANGE_MPEG;
+    c->colorspace = AVCOL_SPC_BT709;
+    c->color_primaries = AVCOL_PRI_BT709;
+    c->color_trc = AVCOL_TRC_BT709;
+    c->flags |= AV_CODEC_FLAG_BITEXACT;
+    if (fmt->oformat->flags & AVFMT_GLOBALHEADER) c->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
+    if (x264) {
+      av_opt_set(c->priv_data, "preset", opt.preset.c_str(), 0);
+      av_opt_set_double(c->priv_data, "crf", opt.crf, 0);
+    } else {
+      const int q = std::clamp(static_cast<int>(std::lround(opt.crf / 4.0)), 2, 31);
+      c->flags |= AV_CODEC_FLAG_QSCALE;
+      c->global_quality = FF_QP2LAMBDA * q;
+      c->max_b_frames = 0;
+    }
+    int err = avcodec_open2(c, codec, nullptr);
+    if (err < 0) fail("cannot open the " + encoder + " encoder", err);
+    err = avcodec_parameters_from_context(stream->codecpar, c);
+    if (err < 0) fail("cannot set the stream parameters", err);
+    stream->time_base = c->time_base;
+    stream->avg_frame_rate = rate;
+  }
+
+  void write_header() {
+    int err = avio_open(&fmt->pb, path.c_str(), AVIO_FLAG_WRITE);
+    if (err < 0) fail("cannot open for writing", err);
+    fmt->flags |= AVFMT_FLAG_BITEXACT;
+    AVDictionary* mux = nullptr;
+    if (opt.faststart) av_dict_set(&mux, "movflags", "+faststart", 0);
+    err = avformat_write_header(fmt, &mux);
+    av_dict_free(&mux);
+    if (err < 0) fail("cannot write the header", err);
+  }
+
+  // The YUV frame and the RGBA to BT.709 conversion.
+  void make_frame() {
+    frame = av_frame_alloc();
+    pkt = av_packet_alloc();
+    if (frame == nullptr || pkt == nullptr) fail("out of memory", AVERROR(ENOMEM));
+    frame->format = AV_PIX_FMT_YUV420P;
+    frame->width = cw;
+    frame->height = ch;
+    frame->color_range = AVCOL_RANGE_MPEG;
+    frame->colorspace = AVCOL_SPC_BT709;
+    frame->color_primaries = AVCOL_PRI_BT709;
+    frame->color_trc = AVCOL_TRC_BT709;
+    const int err = av_frame_get_buffer(frame, 0);
+    if (err < 0) fail("cannot allocate a frame", err);
+    sws = sws_getContext(cw, ch, AV_PIX_FMT_RGBA, cw, ch, AV_PIX_FMT_YUV420P,
+                         SWS_BILINEAR | SWS_ACCURATE_RND | SWS_BITEXACT, nullptr, nullptr, nullptr);
+    if (sws == nullptr) fail("cannot set up the colour conversion", 0);
+    // sRGB-ish input (full range) to BT.709 limited-range YUV, as tagged above.
+    const int* bt709 = sws_getCoefficients(SWS_CS_ITU709);
+    sws_setColorspaceDetails(sws, bt709, 1, bt709, 0, 0, 1 << 16, 1 << 16);
+  }
 };
 
 VideoWriter::VideoWriter(const std::string& path, int width, int height,
@@ -161,85 +255,10 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height,
   // libx264 and the muxer are chatty at the default level: keep errors only.
   if (av_log_get_level() == AV_LOG_INFO) av_log_set_level(AV_LOG_ERROR);
 
-  int err = avformat_alloc_output_context2(&m.fmt, nullptr, nullptr, path.c_str());
-  if (err < 0 || m.fmt == nullptr) {
-    m.fmt = nullptr;
-    err = avformat_alloc_output_context2(&m.fmt, nullptr, "mp4", path.c_str());
-    if (err < 0 || m.fmt == nullptr) m.fail("cannot set up the MP4 container", err);
-  }
-  const AVCodec* codec = nullptr;
-  if (options.codec != VideoCodec::Mpeg4) codec = avcodec_find_encoder_by_name("libx264");
-  if (codec == nullptr && options.codec == VideoCodec::H264)
-    m.fail(
-        "the H.264 encoder libx264 is missing from this libav (install libavcodec with x264, "
-        "or choose the mpeg4 codec)",
-        0);
-  if (codec == nullptr) codec = avcodec_find_encoder(AV_CODEC_ID_MPEG4);
-  if (codec == nullptr) m.fail("neither libx264 nor the MPEG-4 encoder is in this libav", 0);
-  m.encoder = codec->name;
-  const bool x264 = m.encoder == "libx264";
-
-  m.stream = avformat_new_stream(m.fmt, nullptr);
-  m.enc = avcodec_alloc_context3(codec);
-  if (m.stream == nullptr || m.enc == nullptr) m.fail("out of memory", AVERROR(ENOMEM));
-  const AVRational rate = av_d2q(options.fps, 100000);
-  AVCodecContext* c = m.enc;
-  c->width = m.cw;
-  c->height = m.ch;
-  c->pix_fmt = AV_PIX_FMT_YUV420P;
-  c->time_base = av_inv_q(rate);
-  c->framerate = rate;
-  c->sample_aspect_ratio = AVRational{1, 1};
-  c->gop_size = std::max(1, static_cast<int>(std::lround(2 * options.fps)));
-  c->color_range = AVCOL_RANGE_MPEG;
-  c->colorspace = AVCOL_SPC_BT709;
-  c->color_primaries = AVCOL_PRI_BT709;
-  c->color_trc = AVCOL_TRC_BT709;
-  c->flags |= AV_CODEC_FLAG_BITEXACT;
-  if (m.fmt->oformat->flags & AVFMT_GLOBALHEADER) c->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
-  if (x264) {
-    av_opt_set(c->priv_data, "preset", options.preset.c_str(), 0);
-    av_opt_set_double(c->priv_data, "crf", options.crf, 0);
-  } else {
-    const int q = std::clamp(static_cast<int>(std::lround(options.crf / 4.0)), 2, 31);
-    c->flags |= AV_CODEC_FLAG_QSCALE;
-    c->global_quality = FF_QP2LAMBDA * q;
-    c->max_b_frames = 0;
-  }
-  err = avcodec_open2(c, codec, nullptr);
-  if (err < 0) m.fail("cannot open the " + m.encoder + " encoder", err);
-  err = avcodec_parameters_from_context(m.stream->codecpar, c);
-  if (err < 0) m.fail("cannot set the stream parameters", err);
-  m.stream->time_base = c->time_base;
-  m.stream->avg_frame_rate = rate;
-
-  err = avio_open(&m.fmt->pb, path.c_str(), AVIO_FLAG_WRITE);
-  if (err < 0) m.fail("cannot open for writing", err);
-  m.fmt->flags |= AVFMT_FLAG_BITEXACT;
-  AVDictionary* mux = nullptr;
-  if (options.faststart) av_dict_set(&mux, "movflags", "+faststart", 0);
-  err = avformat_write_header(m.fmt, &mux);
-  av_dict_free(&mux);
-  if (err < 0) m.fail("cannot write the header", err);
-
-  m.frame = av_frame_alloc();
-  m.pkt = av_packet_alloc();
-  if (m.frame == nullptr || m.pkt == nullptr) m.fail("out of memory", AVERROR(ENOMEM));
-  m.frame->format = AV_PIX_FMT_YUV420P;
-  m.frame->width = m.cw;
-  m.frame->height = m.ch;
-  m.frame->color_range = AVCOL_RANGE_MPEG;
-  m.frame->colorspace = AVCOL_SPC_BT709;
-  m.frame->color_primaries = AVCOL_PRI_BT709;
-  m.frame->color_trc = AVCOL_TRC_BT709;
-  err = av_frame_get_buffer(m.frame, 0);
-  if (err < 0) m.fail("cannot allocate a frame", err);
-  m.sws = sws_getContext(m.cw, m.ch, AV_PIX_FMT_RGBA, m.cw, m.ch, AV_PIX_FMT_YUV420P,
-                         SWS_BILINEAR | SWS_ACCURATE_RND | SWS_BITEXACT, nullptr, nullptr, nullptr);
-  if (m.sws == nullptr) m.fail("cannot set up the colour conversion", 0);
-  // sRGB-ish input (full range) to BT.709 limited-range YUV, as tagged above.
-  const int* bt709 = sws_getCoefficients(SWS_CS_ITU709);
-  sws_setColorspaceDetails(m.sws, bt709, 1, bt709, 0, 0, 1 << 16, 1 << 16);
+  m.open_container();
+  m.open_encoder(m.find_codec());
+  m.write_header();
+  m.make_frame();
   if (m.cw != width || m.ch != height)
     m.padded.assign(static_cast<std::size_t>(m.cw) * m.ch * 4, 0);
 }

@@ -82,6 +82,153 @@ std::string ViewScript::where(const ViewScriptStep& step) const {
   return source + ":" + std::to_string(step.line) + ": `" + step.text + "`";
 }
 
+namespace {
+
+// One step's arguments as read against its action; errors start with `where` and the name.
+struct StepArgs {
+  ViewScriptStep& step;
+  const std::string& where;
+  const std::string& name;
+
+  double number(int k, const char* what, double lo, double hi) const {
+    const std::string& s = step.args[k];
+    double v = 0;
+    std::size_t used = 0;
+    try {
+      v = std::stod(s, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != s.size() || !std::isfinite(v))
+      throw Error(where + name + ": '" + s + "' is not a number (" + what + ")");
+    if (v < lo || v > hi) {
+      std::ostringstream m;
+      m << where << name << ": " << what << " " << s << " lies outside [" << lo << ", " << hi
+        << "]";
+      throw Error(m.str());
+    }
+    return v;
+  }
+
+  bool on_off(int k) const {
+    const std::string& s = step.args[k];
+    if (s == "on" || s == "1" || s == "true") return true;
+    if (s == "off" || s == "0" || s == "false") return false;
+    throw Error(where + name + ": '" + s + "' is neither on nor off");
+  }
+
+  // The first argument must parse with `parse` (parse_view, parse_integrator).
+  template <class Parse>
+  void parses(Parse parse) const {
+    try {
+      (void)parse(step.args[0]);
+    } catch (const Error& e) {
+      throw Error(where + name + ": " + e.what());
+    }
+  }
+
+  void layer() const {
+    const auto& names = view_layer_names();
+    if (std::find(names.begin(), names.end(), step.args[0]) == names.end()) {
+      std::string list;
+      for (const auto& l : names) list += (list.empty() ? "" : ", ") + l;
+      throw Error(where + "layer: unknown layer '" + step.args[0] + "' (layers: " + list + ")");
+    }
+    step.on = on_off(1);
+  }
+
+  void wait_sim() const {
+    if (step.args[0].size() > 1 && step.args[0][0] == '+') {
+      step.relative = true;
+      step.args[0].erase(0, 1);
+    }
+    step.number = number(0, "simulation time [s]", 0, 1e6);
+  }
+
+  void steps() const {
+    step.number = step.args.empty() ? 1 : number(0, "steps", 1, 1e6);
+    if (step.number != std::floor(step.number))
+      throw Error(where + "step: '" + step.args[0] + "' is not a whole number of steps");
+  }
+};
+
+// Reads and checks the arguments of `step` for its action.
+void read_args(const StepArgs& a) {
+  ViewScriptStep& step = a.step;
+  const std::string& where = a.where;
+  switch (step.action) {
+    case ViewAction::Set:
+      step.number = a.number(1, "activation", 0, 1);
+      break;
+    case ViewAction::Wait:
+      step.number = a.number(0, "seconds", 0, 3600);
+      break;
+    case ViewAction::WaitSim:
+      a.wait_sim();
+      break;
+    case ViewAction::Dt:
+      step.number = a.number(0, "time step [s]", 1e-7, 1);
+      if (!(step.number > 0)) throw Error(where + "dt: the time step must be positive");
+      break;
+    case ViewAction::Speed:
+      step.number = a.number(0, "speed", 0, 100);
+      break;
+    case ViewAction::Weaken:
+      step.number = a.number(1, "force scale", 0, 1);
+      break;
+    case ViewAction::Step:
+      a.steps();
+      break;
+    case ViewAction::Click:
+      step.number = a.number(0, "x [px]", 0, 1e5);
+      step.number2 = a.number(1, "y [px]", 0, 1e5);
+      break;
+    case ViewAction::View:
+      a.parses(parse_view);
+      break;
+    case ViewAction::Integrator:
+      a.parses(parse_integrator);
+      break;
+    case ViewAction::Layer:
+      a.layer();
+      break;
+    case ViewAction::Paralyze:
+      step.on = step.args.size() < 2 || a.on_off(1);
+      break;
+    case ViewAction::Link:
+      step.on = a.on_off(0);
+      break;
+    case ViewAction::Screenshot:
+      if (!ends_with(step.args[0], ".png"))
+        throw Error(where + "screenshot: '" + step.args[0] + "' must name a .png file");
+      break;
+    case ViewAction::Record:
+      if (!ends_with(step.args[0], ".mp4") && !ends_with(step.args[0], ".m4v") &&
+          !ends_with(step.args[0], ".mov"))
+        throw Error(where + "record: '" + step.args[0] + "' must name a .mp4 (.m4v, .mov) file");
+      break;
+    case ViewAction::Save:
+      if (!ends_with(step.args[0], ".json"))
+        throw Error(where + "save: '" + step.args[0] + "' must name a .json file");
+      break;
+    default:
+      break;
+  }
+}
+
+// The words of a script line, the comment (from '#') and a trailing CR removed.
+std::vector<std::string> script_words(const std::string& raw) {
+  const auto hash = raw.find('#');
+  std::string line = hash == std::string::npos ? raw : raw.substr(0, hash);
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  std::istringstream words(line);
+  std::vector<std::string> w;
+  for (std::string word; words >> word;) w.push_back(word);
+  return w;
+}
+
+}  // namespace
+
 ViewScript parse_view_script(const std::string& text, const std::string& source) {
   ViewScript script;
   script.source = source;
@@ -90,12 +237,7 @@ ViewScript parse_view_script(const std::string& text, const std::string& source)
   int line_no = 0;
   while (std::getline(in, raw)) {
     ++line_no;
-    const auto hash = raw.find('#');
-    std::string line = hash == std::string::npos ? raw : raw.substr(0, hash);
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    std::istringstream words(line);
-    std::vector<std::string> w;
-    for (std::string word; words >> word;) w.push_back(word);
+    const std::vector<std::string> w = script_words(raw);
     if (w.empty()) continue;
     ViewScriptStep step;
     step.line = line_no;
@@ -114,110 +256,7 @@ ViewScript parse_view_script(const std::string& text, const std::string& source)
       throw Error(where + name + ": " +
                   (n < found->min_args ? "missing argument" : "extra argument") + " in '" +
                   step.text + "' (usage: " + found->usage + ")");
-    auto number = [&](int k, const char* what, double lo, double hi) {
-      const std::string& s = step.args[k];
-      double v = 0;
-      std::size_t used = 0;
-      try {
-        v = std::stod(s, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != s.size() || !std::isfinite(v))
-        throw Error(where + name + ": '" + s + "' is not a number (" + what + ")");
-      if (v < lo || v > hi) {
-        std::ostringstream m;
-        m << where << name << ": " << what << " " << s << " lies outside [" << lo << ", " << hi
-          << "]";
-        throw Error(m.str());
-      }
-      return v;
-    };
-    auto on_off = [&](int k) {
-      const std::string& s = step.args[k];
-      if (s == "on" || s == "1" || s == "true") return true;
-      if (s == "off" || s == "0" || s == "false") return false;
-      throw Error(where + name + ": '" + s + "' is neither on nor off");
-    };
-    switch (step.action) {
-      case ViewAction::Set:
-        step.number = number(1, "activation", 0, 1);
-        break;
-      case ViewAction::Wait:
-        step.number = number(0, "seconds", 0, 3600);
-        break;
-      case ViewAction::WaitSim:
-        if (step.args[0].size() > 1 && step.args[0][0] == '+') {
-          step.relative = true;
-          step.args[0].erase(0, 1);
-        }
-        step.number = number(0, "simulation time [s]", 0, 1e6);
-        break;
-      case ViewAction::Dt:
-        step.number = number(0, "time step [s]", 1e-7, 1);
-        if (!(step.number > 0)) throw Error(where + "dt: the time step must be positive");
-        break;
-      case ViewAction::Speed:
-        step.number = number(0, "speed", 0, 100);
-        break;
-      case ViewAction::Weaken:
-        step.number = number(1, "force scale", 0, 1);
-        break;
-      case ViewAction::Step:
-        step.number = step.args.empty() ? 1 : number(0, "steps", 1, 1e6);
-        if (step.number != std::floor(step.number))
-          throw Error(where + "step: '" + step.args[0] + "' is not a whole number of steps");
-        break;
-      case ViewAction::Click:
-        step.number = number(0, "x [px]", 0, 1e5);
-        step.number2 = number(1, "y [px]", 0, 1e5);
-        break;
-      case ViewAction::View:
-        try {
-          (void)parse_view(step.args[0]);
-        } catch (const Error& e) {
-          throw Error(where + name + ": " + e.what());
-        }
-        break;
-      case ViewAction::Integrator:
-        try {
-          (void)parse_integrator(step.args[0]);
-        } catch (const Error& e) {
-          throw Error(where + name + ": " + e.what());
-        }
-        break;
-      case ViewAction::Layer: {
-        const auto& names = view_layer_names();
-        if (std::find(names.begin(), names.end(), step.args[0]) == names.end()) {
-          std::string list;
-          for (const auto& l : names) list += (list.empty() ? "" : ", ") + l;
-          throw Error(where + "layer: unknown layer '" + step.args[0] + "' (layers: " + list + ")");
-        }
-        step.on = on_off(1);
-        break;
-      }
-      case ViewAction::Paralyze:
-        step.on = step.args.size() < 2 || on_off(1);
-        break;
-      case ViewAction::Link:
-        step.on = on_off(0);
-        break;
-      case ViewAction::Screenshot:
-        if (!ends_with(step.args[0], ".png"))
-          throw Error(where + "screenshot: '" + step.args[0] + "' must name a .png file");
-        break;
-      case ViewAction::Record:
-        if (!ends_with(step.args[0], ".mp4") && !ends_with(step.args[0], ".m4v") &&
-            !ends_with(step.args[0], ".mov"))
-          throw Error(where + "record: '" + step.args[0] + "' must name a .mp4 (.m4v, .mov) file");
-        break;
-      case ViewAction::Save:
-        if (!ends_with(step.args[0], ".json"))
-          throw Error(where + "save: '" + step.args[0] + "' must name a .json file");
-        break;
-      default:
-        break;
-    }
+    read_args(StepArgs{step, where, name});
     script.steps.push_back(std::move(step));
   }
   return script;
