@@ -179,17 +179,8 @@ py::dict measures_dict(const ApexMeasures& m) {
   return d;
 }
 
-}  // namespace
-
-PYBIND11_MODULE(sabiom, m) {
-  m.doc() = "SABiom: biomechanical facial animation (mass-spring tissue, muscles, jaw, teeth)";
-  auto error = py::register_exception<Error>(m, "Error", PyExc_RuntimeError);
-  py::register_exception<SimulationError>(m, "SimulationError", error.ptr());
-
-  m.attr("__version__") = version();
-  m.def("data_dir", &data_dir, "The data folder (rig, expressions) the library reads");
-
-  // ---- faces ----
+// Face, default_face and load_face.
+void bind_faces(py::module_& m) {
   py::class_<Face, std::shared_ptr<Face>>(m, "Face", "A skin surface with landmarks and lip seam")
       .def_property_readonly("num_vertices", [](const Face& f) { return f.skin.num_vertices(); })
       .def_property_readonly("landmark_vertices", [](const Face& f) { return f.landmark_vertices; })
@@ -219,8 +210,10 @@ PYBIND11_MODULE(sabiom, m) {
       },
       py::arg("path"), py::arg("landmarks") = "", py::arg("scale") = 1.0,
       "A face from OBJ/PLY/glTF/GLB; `landmarks` (JSON) unless it has MediaPipe topology");
+}
 
-  // ---- tissue ----
+// Tissue, build_tissue and skin_positions.
+void bind_tissue(py::module_& m) {
   py::class_<Tissue, std::shared_ptr<Tissue>>(m, "Tissue", "Skin, fascia and bone layers")
       .def_readonly("n", &Tissue::n, "vertices per surface (skin node i is node i)")
       .def_property_readonly("num_nodes", &Tissue::num_nodes)
@@ -257,8 +250,10 @@ PYBIND11_MODULE(sabiom, m) {
         return positions_copy(skin_positions(t, to_nodes(t, x, "x")));
       },
       py::arg("tissue"), py::arg("x"), "The skin rows (n, 3) of all node positions x");
+}
 
-  // ---- rig ----
+// Rig, default_rig and load_rig.
+void bind_rig(py::module_& m) {
   py::class_<Rig, std::shared_ptr<Rig>>(m, "Rig",
                                         "Muscles (and the jaw channel) fitted to a tissue")
       .def_property_readonly("names", &Rig::names)
@@ -291,8 +286,10 @@ PYBIND11_MODULE(sabiom, m) {
         return std::make_shared<Rig>(build_rig(t, load_rig_spec(path)));
       },
       py::arg("tissue"), py::arg("path"), "A rig file (JSON) fitted to the tissue");
+}
 
-  // ---- expressions ----
+// Expression, Timeline and the expression loaders.
+void bind_expressions(py::module_& m) {
   py::class_<Expression>(m, "Expression", "Activation tracks over time")
       .def_readonly("name", &Expression::name)
       .def_readonly("description", &Expression::description)
@@ -311,8 +308,10 @@ PYBIND11_MODULE(sabiom, m) {
           "at", [](const Timeline& t, double s) { return doubles(t.at(s)); }, py::arg("t_s"),
           "Activation per rig muscle at time t")
       .def_property_readonly("last_key_s", &Timeline::last_key_s);
+}
 
-  // ---- the simulator ----
+// State and Simulator.
+void bind_simulator(py::module_& m) {
   py::class_<State>(m, "State", "Positions, velocities and muscle forces at a time")
       .def_property(
           "x",
@@ -375,8 +374,10 @@ PYBIND11_MODULE(sabiom, m) {
           "The static equilibrium for held activations, from rest in load steps of `increment`")
       .def_property_readonly("time_step_s",
                              [](const PySimulator& s) { return s.options.time_step_s; });
+}
 
-  // ---- measures ----
+// measure: the mouth measures of a pose.
+void bind_measures(py::module_& m) {
   m.def(
       "measure",
       [](const Tissue& t, const Positions& reference, const Positions& x) {
@@ -385,8 +386,10 @@ PYBIND11_MODULE(sabiom, m) {
       },
       py::arg("tissue"), py::arg("reference"), py::arg("x"),
       "Mouth measures of pose x against reference (corners, width, lips, opening) [mm]");
+}
 
-  // ---- renders and images ----
+// render, write_png and read_png.
+void bind_render(py::module_& m) {
   m.def(
       "render",
       [](const Tissue& t, const Positions& x, std::optional<Positions> reference,
@@ -423,8 +426,10 @@ PYBIND11_MODULE(sabiom, m) {
   m.def(
       "read_png", [](const std::string& path) { return image_array(read_png(path)); },
       py::arg("path"));
+}
 
-  // ---- exports ----
+// write_obj, write_pc2, read_pc2 and export_face.
+void bind_exports(py::module_& m) {
   m.def(
       "write_obj",
       [](const std::string& path, const Tissue& t, std::optional<Positions> skin) {
@@ -490,8 +495,10 @@ PYBIND11_MODULE(sabiom, m) {
       py::arg("frames") = std::map<std::string, std::vector<Positions>>{}, py::arg("fps") = 30.0,
       py::arg("muscles") = std::map<std::string, Positions>{},
       "face.glb, neutral.obj and a .pc2 per expression with frames, from (num_nodes, 3) poses");
+}
 
-  // ---- the photograph fit ----
+// fit_photo: the photograph fit.
+void bind_fit(py::module_& m) {
   m.def(
       "fit_photo",
       [](std::shared_ptr<Tissue> tissue, std::shared_ptr<Rig> rig, const std::string& photo,
@@ -534,4 +541,25 @@ PYBIND11_MODULE(sabiom, m) {
       py::arg("muscles") = std::vector<std::string>{}, py::arg("max_solves") = 30,
       py::arg("eye_distance_mm") = 0.0,
       "Fits muscle activations to the mouth of a photograph (dlib's 68 points)");
+}
+
+}  // namespace
+
+PYBIND11_MODULE(sabiom, m) {
+  m.doc() = "SABiom: biomechanical facial animation (mass-spring tissue, muscles, jaw, teeth)";
+  auto error = py::register_exception<Error>(m, "Error", PyExc_RuntimeError);
+  py::register_exception<SimulationError>(m, "SimulationError", error.ptr());
+
+  m.attr("__version__") = version();
+  m.def("data_dir", &data_dir, "The data folder (rig, expressions) the library reads");
+  // Classes before the functions that take them, so their signatures name them.
+  bind_faces(m);
+  bind_tissue(m);
+  bind_rig(m);
+  bind_expressions(m);
+  bind_simulator(m);
+  bind_measures(m);
+  bind_render(m);
+  bind_exports(m);
+  bind_fit(m);
 }
