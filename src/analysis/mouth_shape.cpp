@@ -136,22 +136,21 @@ std::vector<std::string> MouthMeasures::unavailable() const {
   return out;
 }
 
-MouthMeasures measure_mouth(const MouthShape& e, const MouthShape* n) {
-  namespace m = mouth;
-  MouthMeasures out;
-  out.has_reference = n != nullptr;
-  out.mm_per_unit = e.mm_per_unit;
-  if (n != nullptr && e.mm_per_unit > 0 && n->mm_per_unit > 0 &&
-      std::abs(e.mm_per_unit - n->mm_per_unit) > 1e-9 * e.mm_per_unit)
-    throw Error("measure_mouth: the neutral and the expression have different eye distances");
-  auto add = [&](const std::string& name, const std::string& unit, bool relative, double v,
-                 const std::string& what) {
+namespace {
+
+// Appends measures to `out`; the ones that need a reference are NaN without one.
+struct MeasureList {
+  MouthMeasures& out;
+  bool has_reference;
+
+  void add(const std::string& name, const std::string& unit, bool relative, double v,
+           const std::string& what) {
     MouthMeasure x;
     x.name = name;
     x.unit = unit;
     x.description = what;
     x.needs_reference = relative;
-    x.available = !relative || n != nullptr;
+    x.available = !relative || has_reference;
     x.value = x.available ? v : kNaN;
     const double s = out.mm_per_unit;
     if (!x.available || s <= 0) {
@@ -164,9 +163,11 @@ MouthMeasures measure_mouth(const MouthShape& e, const MouthShape* n) {
       x.mm = kNaN;
     }
     out.items.push_back(x);
-  };
-  const MouthShape& r = n ? *n : e;  // reference (changes are NaN without one)
-  auto corner = [&](const char* side, int i, double outward) {
+  }
+
+  // The motion of corner `i` of `e` from `r`; `outward`: the sign of x that points away from
+  // the mouth.
+  void corner(const MouthShape& e, const MouthShape& r, const char* side, int i, double outward) {
     const Vec2 d = e.points[i] - r.points[i];
     const double lateral = outward * d.x();
     const std::string s = side;
@@ -177,48 +178,77 @@ MouthMeasures measure_mouth(const MouthShape& e, const MouthShape* n) {
         "length of the " + s + " corner's motion");
     add("corner_" + s + "_angle", "deg", true, std::atan2(d.y(), lateral) * kDeg,
         "path angle of the " + s + " corner above lateral");
-  };
-  corner("right", m::kCornerRight, -1);
-  corner("left", m::kCornerLeft, +1);
-  auto width = [](const MouthShape& s) {
-    return (s.points[m::kCornerLeft] - s.points[m::kCornerRight]).norm();
-  };
-  auto height = [](const MouthShape& s) {
-    return (s.points[m::kUpperMid] - s.points[m::kLowerMid]).norm();
-  };
-  add("width", "ed", false, width(e), "mouth width, corner to corner (48-54)");
-  add("width_change", "ed", true, width(e) - width(r), "change of the mouth width");
-  add("width_change_pct", "%", true, 100.0 * (width(e) - width(r)) / width(r),
-      "change of the mouth width, per cent of the neutral");
-  add("height", "ed", false, height(e), "mouth height, outer lip middles (51-57)");
-  add("height_change", "ed", true, height(e) - height(r), "change of the mouth height");
-  add("upper_lip_curvature", "1/ed", false, upper_curvature(e),
-      "curvature of the outer upper lip (48-54; > 0: bent up at the ends)");
-  add("upper_lip_curvature_change", "1/ed", true, upper_curvature(e) - upper_curvature(r),
-      "change of the upper lip curvature");
-  add("lower_lip_curvature", "1/ed", false, lower_curvature(e),
-      "curvature of the outer lower lip (54-59, 48)");
-  add("lower_lip_curvature_change", "1/ed", true, lower_curvature(e) - lower_curvature(r),
-      "change of the lower lip curvature");
-  const double open_mid = gap(e, m::kInnerUpperMid, m::kInnerLowerMid);
-  add("opening", "ed", false, open_mid, "lip opening at the middle (inner 62-66)");
-  add("opening_left", "ed", false, gap(e, m::kInnerUpperLeft, m::kInnerLowerLeft),
-      "lip opening on the left (inner 63-65)");
-  add("opening_right", "ed", false, gap(e, m::kInnerUpperRight, m::kInnerLowerRight),
-      "lip opening on the right (inner 61-67)");
-  add("opening_change", "ed", true, open_mid - gap(r, m::kInnerUpperMid, m::kInnerLowerMid),
-      "change of the lip opening at the middle");
-  const Vec2 cl = e.points[m::kCornerLeft], cr = e.points[m::kCornerRight];
-  add("corner_height_difference", "ed", false, cl.y() - cr.y(),
-      "left corner height minus right corner height");
-  add("corner_tilt", "deg", false, std::atan2(cl.y() - cr.y(), cl.x() - cr.x()) * kDeg,
-      "angle of the corner-to-corner line above the eye line (> 0: left corner higher)");
-  const Vec2 dr = e.points[m::kCornerRight] - r.points[m::kCornerRight];
-  const Vec2 dl = e.points[m::kCornerLeft] - r.points[m::kCornerLeft];
-  add("corner_asymmetry", "ed", true, (dl - Vec2(-dr.x(), dr.y())).norm(),
-      "|left corner motion - mirrored right corner motion|");
-  add("corner_vertical_asymmetry", "ed", true, dl.y() - dr.y(),
-      "left corner rise minus right corner rise");
+  }
+
+  // Width, height and the lips' curvature.
+  void size(const MouthShape& e, const MouthShape& r) {
+    namespace m = mouth;
+    auto width = [](const MouthShape& s) {
+      return (s.points[m::kCornerLeft] - s.points[m::kCornerRight]).norm();
+    };
+    auto height = [](const MouthShape& s) {
+      return (s.points[m::kUpperMid] - s.points[m::kLowerMid]).norm();
+    };
+    add("width", "ed", false, width(e), "mouth width, corner to corner (48-54)");
+    add("width_change", "ed", true, width(e) - width(r), "change of the mouth width");
+    add("width_change_pct", "%", true, 100.0 * (width(e) - width(r)) / width(r),
+        "change of the mouth width, per cent of the neutral");
+    add("height", "ed", false, height(e), "mouth height, outer lip middles (51-57)");
+    add("height_change", "ed", true, height(e) - height(r), "change of the mouth height");
+    add("upper_lip_curvature", "1/ed", false, upper_curvature(e),
+        "curvature of the outer upper lip (48-54; > 0: bent up at the ends)");
+    add("upper_lip_curvature_change", "1/ed", true, upper_curvature(e) - upper_curvature(r),
+        "change of the upper lip curvature");
+    add("lower_lip_curvature", "1/ed", false, lower_curvature(e),
+        "curvature of the outer lower lip (54-59, 48)");
+    add("lower_lip_curvature_change", "1/ed", true, lower_curvature(e) - lower_curvature(r),
+        "change of the lower lip curvature");
+  }
+
+  void opening(const MouthShape& e, const MouthShape& r) {
+    namespace m = mouth;
+    const double open_mid = gap(e, m::kInnerUpperMid, m::kInnerLowerMid);
+    add("opening", "ed", false, open_mid, "lip opening at the middle (inner 62-66)");
+    add("opening_left", "ed", false, gap(e, m::kInnerUpperLeft, m::kInnerLowerLeft),
+        "lip opening on the left (inner 63-65)");
+    add("opening_right", "ed", false, gap(e, m::kInnerUpperRight, m::kInnerLowerRight),
+        "lip opening on the right (inner 61-67)");
+    add("opening_change", "ed", true, open_mid - gap(r, m::kInnerUpperMid, m::kInnerLowerMid),
+        "change of the lip opening at the middle");
+  }
+
+  void symmetry(const MouthShape& e, const MouthShape& r) {
+    namespace m = mouth;
+    const Vec2 cl = e.points[m::kCornerLeft], cr = e.points[m::kCornerRight];
+    add("corner_height_difference", "ed", false, cl.y() - cr.y(),
+        "left corner height minus right corner height");
+    add("corner_tilt", "deg", false, std::atan2(cl.y() - cr.y(), cl.x() - cr.x()) * kDeg,
+        "angle of the corner-to-corner line above the eye line (> 0: left corner higher)");
+    const Vec2 dr = e.points[m::kCornerRight] - r.points[m::kCornerRight];
+    const Vec2 dl = e.points[m::kCornerLeft] - r.points[m::kCornerLeft];
+    add("corner_asymmetry", "ed", true, (dl - Vec2(-dr.x(), dr.y())).norm(),
+        "|left corner motion - mirrored right corner motion|");
+    add("corner_vertical_asymmetry", "ed", true, dl.y() - dr.y(),
+        "left corner rise minus right corner rise");
+  }
+};
+
+}  // namespace
+
+MouthMeasures measure_mouth(const MouthShape& e, const MouthShape* n) {
+  MouthMeasures out;
+  out.has_reference = n != nullptr;
+  out.mm_per_unit = e.mm_per_unit;
+  if (n != nullptr && e.mm_per_unit > 0 && n->mm_per_unit > 0 &&
+      std::abs(e.mm_per_unit - n->mm_per_unit) > 1e-9 * e.mm_per_unit)
+    throw Error("measure_mouth: the neutral and the expression have different eye distances");
+  const MouthShape& r = n ? *n : e;  // reference (changes are NaN without one)
+  MeasureList list{out, n != nullptr};
+  list.corner(e, r, "right", mouth::kCornerRight, -1);
+  list.corner(e, r, "left", mouth::kCornerLeft, +1);
+  list.size(e, r);
+  list.opening(e, r);
+  list.symmetry(e, r);
   return out;
 }
 
