@@ -159,15 +159,27 @@ case "$MODE" in
     tail -n 5 "$BUILD-asan.log"
     [ "$release_tests" -eq 0 ] || { log "Release tests failed"; exit "$release_tests"; }
     [ "$asan_built" -eq 0 ] || { cat "$BUILD-asan.log"; log "the sanitizer build failed"; exit 1; }
-    log "tests under AddressSanitizer + UndefinedBehaviorSanitizer (clang)"
+    # The fuzz targets run while the sanitizer tests do: a target's run lasts its seconds however
+    # much of the machine it gets, so beside the tests it costs them only its share, not its time
+    # again. Its output goes to its log, printed when it is done.
+    log "tests under AddressSanitizer + UndefinedBehaviorSanitizer (clang), and meanwhile the" \
+      "fuzz targets (clang, ASan + UBSan): ${SABIOM_FUZZ_SECONDS:-20} s each"
+    SABIOM_FUZZ_BUILD="$BUILD-asan" SABIOM_FUZZ_JOBS="$JOBS" \
+      bash "$ROOT/scripts/fuzz.sh" "${SABIOM_FUZZ_SECONDS:-20}" >"$BUILD-fuzz.log" 2>&1 &
+    fuzzing=$!
     # A failed test runs once more: LeakSanitizer's stop-the-world tracer can crash at a process's
     # exit ("Tracer caught signal 11", google/sanitizers#1353; tests/CMakeLists.txt removes the
     # known cause, llvmpipe's threads); a real finding fails twice.
+    asan_tests=0
     (cd "$BUILD-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-      SABIOM_SANITIZER_BUILD=1 ctest --output-on-failure -j "$JOBS" --repeat until-pass:2)
-    log "fuzz targets (clang, ASan + UBSan): ${SABIOM_FUZZ_SECONDS:-20} s each"
-    SABIOM_FUZZ_BUILD="$BUILD-asan" SABIOM_FUZZ_JOBS="$JOBS" \
-      bash "$ROOT/scripts/fuzz.sh" "${SABIOM_FUZZ_SECONDS:-20}"
+      SABIOM_SANITIZER_BUILD=1 ctest --output-on-failure -j "$JOBS" --repeat until-pass:2) ||
+      asan_tests=$?
+    fuzzed=0
+    wait "$fuzzing" || fuzzed=$?
+    log "the fuzz targets' log ($BUILD-fuzz.log), last lines:"
+    tail -n 12 "$BUILD-fuzz.log"
+    [ "$asan_tests" -eq 0 ] || { log "tests under the sanitizers failed"; exit "$asan_tests"; }
+    [ "$fuzzed" -eq 0 ] || { cat "$BUILD-fuzz.log"; log "the fuzz targets found something"; exit 1; }
     log "clang-format check"
     (cd "$ROOT" && git ls-files '*.cpp' '*.hpp' | xargs clang-format --dry-run -Werror)
     log "all checks passed"

@@ -31,6 +31,14 @@ void add_block(const ForceOutput& out, int i, int j, const Mat3& b) {
   }
 }
 
+// The blocks of a force between nodes i and j (f_j = -f_i) whose d f_i / d x_i is -H.
+void add_pair_blocks(const ForceOutput& out, int i, int j, const Mat3& H) {
+  add_block(out, i, i, -H);
+  add_block(out, j, j, -H);
+  add_block(out, i, j, H);
+  add_block(out, j, i, H);
+}
+
 struct SpringEval {
   double tension;  // T [N], positive when stretched
   double slope;    // dT/dl [N/m]
@@ -140,10 +148,7 @@ void add_spring_jacobian(const Model& m, const Eigen::VectorXd& x, ForceOutput o
     if (out.definite && transverse < 0) transverse = 0;
     const Mat3 H = out.isotropic ? Mat3(e.slope * Mat3::Identity())
                                  : Mat3(e.slope * uu + transverse * (Mat3::Identity() - uu));
-    add_block(out, s.i, s.i, -H);
-    add_block(out, s.j, s.j, -H);
-    add_block(out, s.i, s.j, H);
-    add_block(out, s.j, s.i, H);
+    add_pair_blocks(out, s.i, s.j, H);
   }
 }
 
@@ -442,10 +447,7 @@ void add_fibre_segments(const Model& m, const Eigen::VectorXd& x, const MuscleLo
       const Mat3 uu = u * u.transpose();
       Mat3 H = (T * fl / l) * (Mat3::Identity() - uu);
       if (dfl > 0) H += (T * dfl / l0) * uu;
-      add_block(out, i, i, -H);
-      add_block(out, j, j, -H);
-      add_block(out, i, j, H);
-      add_block(out, j, i, H);
+      add_pair_blocks(out, i, j, H);
     }
   }
 }
@@ -487,10 +489,7 @@ void add_damping_forces(const Model& m, const Eigen::VectorXd& x, const Eigen::V
       out.force->segment<3>(3 * s.j) -= fi;
       if (wants_jacobian(out)) {
         const Mat3 H = beta * s.stiffness * u * u.transpose();
-        add_block(out, s.i, s.i, -H);
-        add_block(out, s.j, s.j, -H);
-        add_block(out, s.i, s.j, H);
-        add_block(out, s.j, s.i, H);
+        add_pair_blocks(out, s.i, s.j, H);
       }
     }
   }
@@ -515,10 +514,7 @@ void add_lip_contact_forces(const Model& m, const Eigen::VectorXd& x, ForceOutpu
       const Mat3 H = out.isotropic ? Mat3(kc * Mat3::Identity())
                      : active      ? Mat3(kc * n * n.transpose())
                                    : Mat3::Zero();
-      add_block(out, u, u, -H);
-      add_block(out, l, l, -H);
-      add_block(out, u, l, H);
-      add_block(out, l, u, H);
+      add_pair_blocks(out, u, l, H);
     }
   }
   if (out.energy) *out.energy += energy;
@@ -559,10 +555,7 @@ void add_lip_tie_forces(const Model& m, const Eigen::VectorXd& x, ForceOutput ou
       if (!out.definite && !out.isotropic)
         H += kt * ds * (d * n.transpose() + n * d.transpose()) +
              0.5 * kt * d2 * dds * n * n.transpose();
-      add_block(out, u, u, -H);
-      add_block(out, l, l, -H);
-      add_block(out, u, l, H);
-      add_block(out, l, u, H);
+      add_pair_blocks(out, u, l, H);
     }
   }
   if (out.energy) *out.energy += energy;
