@@ -200,34 +200,42 @@ struct SimulateArgs {
   bool quiet = false;
 };
 
-int run_simulate(const SimulateArgs& a) {
-  const auto t_setup = Clock::now();
+void progress(const SimulateArgs& a, const std::string& line) {
+  if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
+}
+
+// What one `simulate` plays, checked before the tissue is built.
+struct Simulation {
+  Integrator integ{};
+  Expression expr;
+  Impairment imp;
+  double duration_s = 0;
+  int frames = 0;
+};
+
+// Checks the arguments in the order the user reads them, so that the first bad one is named.
+Simulation check_inputs(const SimulateArgs& a) {
   if (a.pose.expression.empty() && a.pose.activate.empty())
     throw Error("simulate: give --expression NAME|FILE or --activate MUSCLE=A (or both)");
-  auto progress = [&](const std::string& line) {
-    if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
-  };
-  const Integrator integ = parse_integrator(a.integrator);
+  Simulation s;
+  s.integ = parse_integrator(a.integrator);
   if (a.format != "ply" && a.format != "obj")
     throw Error("--format '" + a.format + "': choose ply or obj");
-  // Everything that can be checked before the tissue is built.
-  const Expression expr = a.pose.load("activate");
-  const auto acts = a.pose.activations();
-  const Impairment imp = a.pose.impairment();
-  const double duration = a.duration_s > 0 ? a.duration_s : expr.duration_s;
+  s.expr = a.pose.load("activate");
+  static_cast<void>(a.pose.activations());  // checked here; the timeline sets them
+  s.imp = a.pose.impairment();
+  s.duration_s = a.duration_s > 0 ? a.duration_s : s.expr.duration_s;
   if (!(a.fps > 0)) throw Error("--fps must be > 0");
+  s.frames = static_cast<int>(std::lround(s.duration_s * a.fps)) + 1;
+  return s;
+}
 
-  progress("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
-  auto tissue = std::make_shared<Tissue>(a.face.build());
-  const Rig rig = a.rig.build(*tissue);
-  const Timeline timeline = a.pose.timeline(rig, expr);
-  const std::vector<double> scales = muscle_scales(rig, imp);
-
+PlaybackOptions playback_options(const SimulateArgs& a, const Simulation& s) {
   PlaybackOptions po;
-  po.duration_s = duration;
+  po.duration_s = s.duration_s;
   po.fps = a.fps;
   po.dt_s = a.dt_s;
-  po.dynamics.integrator = integ;
+  po.dynamics.integrator = s.integ;
   if (a.tolerance_n > 0) po.dynamics.newton_tolerance_n = a.tolerance_n;
   if (a.step_tolerance_m >= 0) po.dynamics.newton_step_tolerance_m = a.step_tolerance_m;
   if (a.tangent_fallback_n >= 0) po.dynamics.tangent_fallback_residual_n = a.tangent_fallback_n;
@@ -243,102 +251,130 @@ int run_simulate(const SimulateArgs& a) {
   }
   po.record_steps = a.solver_log;
   if (po.dt_s < 0 || !std::isfinite(po.dt_s)) throw Error("--dt must be > 0");
-  const int frames = static_cast<int>(std::lround(duration * a.fps)) + 1;
-  {
-    std::ostringstream s;
-    s << "expression '" << expr.name << "', " << rig.muscles.size() << " muscles, "
-      << tissue->num_nodes() << " nodes, " << a.integrator << ", " << frames << " frames over "
-      << duration << " s";
-    progress(s.str());
+  return po;
+}
+
+namespace fs = std::filesystem;
+
+// The frames of `simulate` as they come: a skin mesh each, a row per landmark in landmarks.csv
+// and per muscle in muscles.csv, and a progress line every tenth of the run.
+class FrameWriter {
+ public:
+  FrameWriter(const SimulateArgs& a, const Tissue& tissue, const Rig& rig, const Simulation& s)
+      : a_(a),
+        tissue_(tissue),
+        rig_(rig),
+        sim_(s),
+        report_every_(std::max(1, (s.frames - 1) / 10)) {
+    std::error_code ec;
+    fs::create_directories(fs::path(a.out) / "frames", ec);
+    if (ec) throw file_error(a.out, "cannot create output folder: " + ec.message());
+    lm_.open(fs::path(a.out) / "landmarks.csv");
+    mc_.open(fs::path(a.out) / "muscles.csv");
+    if (!lm_) throw file_error((fs::path(a.out) / "landmarks.csv").string(), "cannot write");
+    if (!mc_) throw file_error((fs::path(a.out) / "muscles.csv").string(), "cannot write");
+    lm_ << "t_s,landmark,x_mm,y_mm,z_mm\n";
+    mc_ << "t_s,muscle,input,force_n\n";
   }
+  // The loop's clock starts here (the progress lines' "so far").
+  void start() { t_loop_ = Clock::now(); }
+  void write(const PlaybackFrame& fr) {
+    activation_ = fr.activation;
+    write_mesh(fr);
+    write_rows(fr);
+    if (fr.index % report_every_ == 0 || fr.index == sim_.frames - 1) {
+      char line[128];
+      std::snprintf(line, sizeof line, "frame %d/%d (t = %.3f s), %.1f s so far", fr.index + 1,
+                    sim_.frames, fr.t_s, seconds_since(t_loop_));
+      progress(a_, line);
+    }
+  }
+  // Throws when the CSV files could not be written.
+  void close() {
+    lm_.close();
+    mc_.close();
+    if (!lm_ || !mc_) throw file_error(a_.out, "cannot write the CSV files");
+  }
+  // The last frame's activation per rig muscle.
+  [[nodiscard]] const std::vector<double>& activation() const { return activation_; }
 
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  fs::create_directories(fs::path(a.out) / "frames", ec);
-  if (ec) throw file_error(a.out, "cannot create output folder: " + ec.message());
-  std::ofstream lm(fs::path(a.out) / "landmarks.csv"), mc(fs::path(a.out) / "muscles.csv");
-  if (!lm) throw file_error((fs::path(a.out) / "landmarks.csv").string(), "cannot write");
-  if (!mc) throw file_error((fs::path(a.out) / "muscles.csv").string(), "cannot write");
-  lm << "t_s,landmark,x_mm,y_mm,z_mm\n";
-  mc << "t_s,muscle,input,force_n\n";
-  const int landmarks = tissue->face.landmark_vertices;
-  const double setup_s = seconds_since(t_setup);
-  std::vector<double> act;
-  const int report_every = std::max(1, (frames - 1) / 10);
-  double loop_s = 0;
-  const auto t_loop = Clock::now();
-
-  auto write_frame = [&](const PlaybackFrame& fr) {
-    const State& state = *fr.state;
-    const double t = fr.t_s;
-    act = fr.activation;
+ private:
+  void write_mesh(const PlaybackFrame& fr) const {
     char name[64];
-    std::snprintf(name, sizeof name, "frame_%04d.%s", fr.index, a.format.c_str());
-    const std::string path = (fs::path(a.out) / "frames" / name).string();
-    std::vector<Vec3> pos(tissue->num_nodes());
-    for (int i = 0; i < tissue->num_nodes(); ++i) pos[i] = state.x.segment<3>(3 * i);
-    const TriMesh skin = tissue->surface(Surface::Skin, &pos);
+    std::snprintf(name, sizeof name, "frame_%04d.%s", fr.index, a_.format.c_str());
+    const std::string path = (fs::path(a_.out) / "frames" / name).string();
+    std::vector<Vec3> pos(tissue_.num_nodes());
+    for (int i = 0; i < tissue_.num_nodes(); ++i) pos[i] = fr.state->x.segment<3>(3 * i);
+    const TriMesh skin = tissue_.surface(Surface::Skin, &pos);
     char comment[96];
-    std::snprintf(comment, sizeof comment, "SABiom %s t = %.4f s, skin, metres", expr.name.c_str(),
-                  t);
-    if (a.format == "ply") {
+    std::snprintf(comment, sizeof comment, "SABiom %s t = %.4f s, skin, metres",
+                  sim_.expr.name.c_str(), fr.t_s);
+    if (a_.format == "ply") {
       write_ply(path, skin, true, comment);
     } else {
       write_obj(path, skin, comment);
     }
-    char buf[160];
-    for (int v = 0; v < landmarks; ++v) {
-      const Vec3 p = state.x.segment<3>(3 * v) * 1e3;
-      std::snprintf(buf, sizeof buf, "%.4f,%d,%.5f,%.5f,%.5f\n", t, v, p.x(), p.y(), p.z());
-      lm << buf;
-    }
-    for (std::size_t k = 0; k < rig.muscles.size(); ++k) {
-      std::snprintf(buf, sizeof buf, "%.4f,%s,%.6g,%.6g\n", t, rig.muscles[k].name.c_str(),
-                    fr.activation[k], state.muscle[k].force_n);
-      mc << buf;
-    }
-    if (fr.index % report_every == 0 || fr.index == frames - 1) {
-      char line[128];
-      std::snprintf(line, sizeof line, "frame %d/%d (t = %.3f s), %.1f s so far", fr.index + 1,
-                    frames, t, seconds_since(t_loop));
-      progress(line);
-    }
-  };
-  const PlaybackResult run = play(tissue, rig, timeline, scales, po, write_frame);
-  loop_s = seconds_since(t_loop);
-  const double simulate_s = run.simulate_s;
-  const double prepare_s = run.prepare_s;
-  double output_s = loop_s - simulate_s - prepare_s;
-  const State& state = run.final_state;
-  const State& rest = run.rest_state;
-  const std::int64_t steps = run.steps;
-  const int unconverged = run.unconverged;
-  const double worst_residual = run.worst_residual_n;
-  // A node as the user knows it: its surface and vertex (node = surface x n + vertex).
-  auto node_name = [&](int node) {
-    static const char* names[] = {"skin", "fascia", "bone"};
-    return std::string(names[node / tissue->n]) + " vertex " + std::to_string(node % tissue->n);
-  };
-  DynamicsOptions opt = po.dynamics;
-  opt.time_step_s = run.time_step_s;
-  const auto t_out = Clock::now();
-  lm.close();
-  mc.close();
-  if (!lm || !mc) throw file_error(a.out, "cannot write the CSV files");
-  const ApexMeasures m = measure_apex(*tissue, rest.x, state.x);
-  if (unconverged > 0) {
-    // The implicit integrator may end fast-moving steps short of the tolerance by design (its
-    // reused matrix); residuals above 10 mN mean a pose to treat with care.
-    std::ostringstream s;
-    s << (worst_residual > 1e-2 ? "warning: " : "note: ") << unconverged << " of " << steps
-      << " solves stopped short of the Newton tolerance " << opt.newton_tolerance_n
-      << " N (largest residual " << worst_residual << " N";
-    if (run.worst_residual_node >= 0)
-      s << " at " << node_name(run.worst_residual_node) << ", t = " << run.worst_residual_t_s
-        << " s";
-    s << ")";
-    progress(s.str());
   }
+  void write_rows(const PlaybackFrame& fr) {
+    const State& state = *fr.state;
+    char buf[160];
+    for (int v = 0; v < tissue_.face.landmark_vertices; ++v) {
+      const Vec3 p = state.x.segment<3>(3 * v) * 1e3;
+      std::snprintf(buf, sizeof buf, "%.4f,%d,%.5f,%.5f,%.5f\n", fr.t_s, v, p.x(), p.y(), p.z());
+      lm_ << buf;
+    }
+    for (std::size_t k = 0; k < rig_.muscles.size(); ++k) {
+      std::snprintf(buf, sizeof buf, "%.4f,%s,%.6g,%.6g\n", fr.t_s, rig_.muscles[k].name.c_str(),
+                    fr.activation[k], state.muscle[k].force_n);
+      mc_ << buf;
+    }
+  }
+
+  const SimulateArgs& a_;
+  const Tissue& tissue_;
+  const Rig& rig_;
+  const Simulation& sim_;
+  const int report_every_;
+  std::ofstream lm_, mc_;
+  std::vector<double> activation_;
+  Clock::time_point t_loop_ = Clock::now();
+};
+
+// A node as the user knows it: its surface and vertex (node = surface x n + vertex).
+std::string node_name(const Tissue& t, int node) {
+  static const char* names[] = {"skin", "fascia", "bone"};
+  return std::string(names[node / t.n]) + " vertex " + std::to_string(node % t.n);
+}
+
+std::string unconverged_note(const Tissue& t, const PlaybackResult& run, double tolerance_n) {
+  // The implicit integrator may end fast-moving steps short of the tolerance by design (its
+  // reused matrix); residuals above 10 mN mean a pose to treat with care.
+  std::ostringstream s;
+  s << (run.worst_residual_n > 1e-2 ? "warning: " : "note: ") << run.unconverged << " of "
+    << run.steps << " solves stopped short of the Newton tolerance " << tolerance_n
+    << " N (largest residual " << run.worst_residual_n << " N";
+  if (run.worst_residual_node >= 0)
+    s << " at " << node_name(t, run.worst_residual_node) << ", t = " << run.worst_residual_t_s
+      << " s";
+  s << ")";
+  return s.str();
+}
+
+// The jaw's opening at the apex and the chin's (152) motion; null when the rig has no jaw.
+Json jaw_json(const Rig& rig, const PlaybackResult& run, const std::vector<double>& act) {
+  const int k = rig.jaw();
+  if (k < 0) return {};
+  const State& state = run.final_state;
+  const double opening = std::clamp(state.muscle[k].force_n, 0.0, 1.0);
+  const double angle_deg =
+      opening * rig.muscles[k].load.jaw->max_angle_rad * 180 / std::numbers::pi;
+  const Vec3 chin = (state.x.segment<3>(3 * 152) - run.rest_state.x.segment<3>(3 * 152)) * 1e3;
+  return {{"activation", act[k]},   {"opening", opening},     {"angle_deg", angle_deg},
+          {"chin_dx_mm", chin.x()}, {"chin_dy_mm", chin.y()}, {"chin_dz_mm", chin.z()}};
+}
+
+Json muscles_json(const Rig& rig, const std::vector<double>& act, const std::vector<double>& scales,
+                  const State& state) {
   Json muscles = Json::array();
   for (std::size_t k = 0; k < rig.muscles.size(); ++k) {
     muscles.push_back({{"name", rig.muscles[k].name},
@@ -347,111 +383,163 @@ int run_simulate(const SimulateArgs& a) {
                        {"f_max_n", rig.muscles[k].f_max_n},
                        {"force_n", state.muscle[k].force_n}});
   }
+  return muscles;
+}
+
+// What summary.json holds beside the run's own figures.
+struct SummaryInputs {
+  const SimulateArgs& a;
+  const Simulation& sim;
+  const Tissue& tissue;
+  const Rig& rig;
+  const std::vector<double>& scales;
+  const std::vector<double>& activation;  // the last frame's
+};
+
+Json summary_json(const SummaryInputs& in, const PlaybackResult& run, const ApexMeasures& m,
+                  const Json& jaw) {
+  const Simulation& s = in.sim;
+  const State& state = run.final_state;
   Json paralysed = Json::array();
-  for (Side s : imp.paralysed_sides) paralysed.push_back(to_string(s));
-  // The jaw's opening at the apex and the chin's (152) motion, when the rig has a jaw.
-  Json jaw;
-  if (const int k = rig.jaw(); k >= 0) {
-    const double opening = std::clamp(state.muscle[k].force_n, 0.0, 1.0);
-    const double angle_deg =
-        opening * rig.muscles[k].load.jaw->max_angle_rad * 180 / std::numbers::pi;
-    const Vec3 chin = (state.x.segment<3>(3 * 152) - rest.x.segment<3>(3 * 152)) * 1e3;
-    jaw = {{"activation", act[k]},   {"opening", opening},     {"angle_deg", angle_deg},
-           {"chin_dx_mm", chin.x()}, {"chin_dy_mm", chin.y()}, {"chin_dz_mm", chin.z()}};
-  }
+  for (Side side : s.imp.paralysed_sides) paralysed.push_back(to_string(side));
   Json summary = {
-      {"expression", expr.name},
-      {"expression_source", expr.source},
-      {"rig", rig.source},
-      {"face", tissue->face.source},
-      {"subdivision_level", tissue->face.subdivision_level},
-      {"integrator", to_string(integ)},
-      {"time_step_s", opt.time_step_s},
-      {"duration_s", duration},
-      {"fps", a.fps},
-      {"frames", frames},
+      {"expression", s.expr.name},
+      {"expression_source", s.expr.source},
+      {"rig", in.rig.source},
+      {"face", in.tissue.face.source},
+      {"subdivision_level", in.tissue.face.subdivision_level},
+      {"integrator", to_string(s.integ)},
+      {"time_step_s", run.time_step_s},
+      {"duration_s", s.duration_s},
+      {"fps", in.a.fps},
+      {"frames", s.frames},
       {"apex_t_s", state.time_s},
-      {"apex",
-       integ == Integrator::Static ? "static equilibrium at the final activation" : "final frame"},
+      {"apex", s.integ == Integrator::Static ? "static equilibrium at the final activation"
+                                             : "final frame"},
       {"reference", "rest (the neutral pose: no activation)"},
       {"paralysed", paralysed},
-      {"weakened", imp.scale},
+      {"weakened", s.imp.scale},
       {"solver",
-       {{"unconverged_solves", unconverged},
-        {"largest_residual_n", worst_residual},
-        {"largest_residual_node",
-         run.worst_residual_node >= 0 ? Json(node_name(run.worst_residual_node)) : Json()},
+       {{"unconverged_solves", run.unconverged},
+        {"largest_residual_n", run.worst_residual_n},
+        {"largest_residual_node", run.worst_residual_node >= 0
+                                      ? Json(node_name(in.tissue, run.worst_residual_node))
+                                      : Json()},
         {"largest_residual_t_s", run.worst_residual_t_s}}},
       {"measures", measures_json(m)},
-      {"muscles", muscles}};
+      {"muscles", muscles_json(in.rig, in.activation, in.scales, state)}};
   if (!jaw.is_null()) summary["jaw"] = jaw;
-  write_json((fs::path(a.out) / "summary.json").string(), summary);
-  if (a.solver_log) {
-    const std::string path = (fs::path(a.out) / "solver.csv").string();
-    std::ofstream sl(path);
-    sl << "step,t_s,iterations,residual_n,residual_node,residual_at,step_m,converged,"
-          "factorizations,constrained,tangent_redo\n";
-    char buf[256];
-    for (const StepRecord& rec : run.step_log) {
-      const StepStats& st = rec.stats;
-      std::snprintf(
-          buf, sizeof buf, "%lld,%.6f,%d,%.6g,%d,%s,%.6g,%d,%d,%d,%d\n",
-          static_cast<long long>(rec.step), rec.t_s, st.iterations, st.residual_n, st.residual_node,
-          st.residual_node >= 0 ? node_name(st.residual_node).c_str() : "", st.step_m,
-          st.converged ? 1 : 0, st.factorizations, st.constrained, st.tangent_redo ? 1 : 0);
-      sl << buf;
-    }
-    if (!sl) throw file_error(path, "cannot write");
+  return summary;
+}
+
+void write_solver_log(const std::string& path, const Tissue& t, const PlaybackResult& run) {
+  std::ofstream sl(path);
+  sl << "step,t_s,iterations,residual_n,residual_node,residual_at,step_m,converged,"
+        "factorizations,constrained,tangent_redo\n";
+  char buf[256];
+  for (const StepRecord& rec : run.step_log) {
+    const StepStats& st = rec.stats;
+    std::snprintf(buf, sizeof buf, "%lld,%.6f,%d,%.6g,%d,%s,%.6g,%d,%d,%d,%d\n",
+                  static_cast<long long>(rec.step), rec.t_s, st.iterations, st.residual_n,
+                  st.residual_node,
+                  st.residual_node >= 0 ? node_name(t, st.residual_node).c_str() : "", st.step_m,
+                  st.converged ? 1 : 0, st.factorizations, st.constrained, st.tangent_redo ? 1 : 0);
+    sl << buf;
   }
-  output_s += seconds_since(t_out);
-  std::printf("apex of '%s' at t = %.3f s (%s, level %d), against rest:\n", expr.name.c_str(),
-              state.time_s, to_string(integ), tissue->face.subdivision_level);
+  if (!sl) throw file_error(path, "cannot write");
+}
+
+void print_apex(const Simulation& s, const Tissue& t, const PlaybackResult& run,
+                const ApexMeasures& m, const Json& jaw) {
+  std::printf("apex of '%s' at t = %.3f s (%s, level %d), against rest:\n", s.expr.name.c_str(),
+              run.final_state.time_s, to_string(s.integ), t.face.subdivision_level);
   print_measures(m);
   if (!jaw.is_null())
     std::printf("  jaw: opened %.2f deg (activation %.2f), chin 152 moved (%+.2f %+.2f %+.2f) mm\n",
                 jaw["angle_deg"].get<double>(), jaw["activation"].get<double>(),
                 jaw["chin_dx_mm"].get<double>(), jaw["chin_dy_mm"].get<double>(),
                 jaw["chin_dz_mm"].get<double>());
-  std::printf("wrote %d frames, landmarks.csv, muscles.csv%s and summary.json to %s\n", frames,
-              a.solver_log ? ", solver.csv" : "", a.out.c_str());
-  if (a.profile) {
-    const StageProfile& p = run.profile;
-    const Json stages = {{"forces_s", p.forces_s},
-                         {"assembly_s", p.assembly_s},
-                         {"factorization_s", p.factorization_s},
-                         {"solve_s", p.solve_s},
-                         {"constraints_s", p.constraints_s},
-                         {"muscles_s", p.muscles_s},
-                         {"checks_s", p.checks_s}};
-    // setup_s: reading, building the tissue and the model, and prepare_s (the constant system
-    // matrix's factorisation, before the stepping loop); stages: the stepping loop alone.
-    const Json prof = {{"setup_s", setup_s + prepare_s},
-                       {"prepare_s", prepare_s},
-                       {"simulate_s", simulate_s},
-                       {"output_s", output_s},
-                       {"steps", p.steps},
-                       {"newton_iterations", p.newton_iterations},
-                       {"factorizations", p.factorizations},
-                       {"force_evaluations", p.force_evaluations},
-                       {"back_substitutions", p.back_substitutions},
-                       {"double_fallbacks", p.double_fallbacks},
-                       {"tangent_redos", p.tangent_redos},
-                       {"contact_vectors_dropped", p.contact_vectors_dropped},
-                       {"contact_vectors_streamed", p.contact_vectors_streamed},
-                       {"largest_contact_set", p.largest_contact_set},
-                       {"stages", stages}};
-    write_json((fs::path(a.out) / "profile.json").string(), prof);
-    std::printf(
-        "profile: setup %.3f s (of which %.3f s prepare the solver), simulate %.3f s (%lld steps, "
-        "%lld Newton iterations, %lld factorisations, %lld force evaluations, %lld "
-        "back-substitutions), output %.3f s\n",
-        setup_s + prepare_s, prepare_s, simulate_s, static_cast<long long>(p.steps),
-        static_cast<long long>(p.newton_iterations), static_cast<long long>(p.factorizations),
-        static_cast<long long>(p.force_evaluations), static_cast<long long>(p.back_substitutions),
-        output_s);
-    for (const auto& [stage, secs] : stages.items())
-      std::printf("  %-16s %.3f s\n", stage.c_str(), secs.get<double>());
+}
+
+// profile.json and its lines: setup_s is reading, building the tissue and the model, and
+// prepare_s (the constant system matrix's factorisation, before the stepping loop); stages: the
+// stepping loop alone.
+void write_profile(const std::string& out, const PlaybackResult& run, double setup_s,
+                   double output_s) {
+  const StageProfile& p = run.profile;
+  const Json stages = {{"forces_s", p.forces_s},
+                       {"assembly_s", p.assembly_s},
+                       {"factorization_s", p.factorization_s},
+                       {"solve_s", p.solve_s},
+                       {"constraints_s", p.constraints_s},
+                       {"muscles_s", p.muscles_s},
+                       {"checks_s", p.checks_s}};
+  const Json prof = {{"setup_s", setup_s + run.prepare_s},
+                     {"prepare_s", run.prepare_s},
+                     {"simulate_s", run.simulate_s},
+                     {"output_s", output_s},
+                     {"steps", p.steps},
+                     {"newton_iterations", p.newton_iterations},
+                     {"factorizations", p.factorizations},
+                     {"force_evaluations", p.force_evaluations},
+                     {"back_substitutions", p.back_substitutions},
+                     {"double_fallbacks", p.double_fallbacks},
+                     {"tangent_redos", p.tangent_redos},
+                     {"contact_vectors_dropped", p.contact_vectors_dropped},
+                     {"contact_vectors_streamed", p.contact_vectors_streamed},
+                     {"largest_contact_set", p.largest_contact_set},
+                     {"stages", stages}};
+  write_json((fs::path(out) / "profile.json").string(), prof);
+  std::printf(
+      "profile: setup %.3f s (of which %.3f s prepare the solver), simulate %.3f s (%lld steps, "
+      "%lld Newton iterations, %lld factorisations, %lld force evaluations, %lld "
+      "back-substitutions), output %.3f s\n",
+      setup_s + run.prepare_s, run.prepare_s, run.simulate_s, static_cast<long long>(p.steps),
+      static_cast<long long>(p.newton_iterations), static_cast<long long>(p.factorizations),
+      static_cast<long long>(p.force_evaluations), static_cast<long long>(p.back_substitutions),
+      output_s);
+  for (const auto& [stage, secs] : stages.items())
+    std::printf("  %-16s %.3f s\n", stage.c_str(), secs.get<double>());
+}
+
+int run_simulate(const SimulateArgs& a) {
+  const auto t_setup = Clock::now();
+  const Simulation s = check_inputs(a);
+  progress(a, "building the tissue (level " + std::to_string(a.face.subdivide) + ")");
+  auto tissue = std::make_shared<Tissue>(a.face.build());
+  const Rig rig = a.rig.build(*tissue);
+  const Timeline timeline = a.pose.timeline(rig, s.expr);
+  const std::vector<double> scales = muscle_scales(rig, s.imp);
+  const PlaybackOptions po = playback_options(a, s);
+  {
+    std::ostringstream line;
+    line << "expression '" << s.expr.name << "', " << rig.muscles.size() << " muscles, "
+         << tissue->num_nodes() << " nodes, " << a.integrator << ", " << s.frames << " frames over "
+         << s.duration_s << " s";
+    progress(a, line.str());
   }
+  FrameWriter writer(a, *tissue, rig, s);
+  const double setup_s = seconds_since(t_setup);
+  writer.start();
+  const auto t_loop = Clock::now();
+  const PlaybackResult run =
+      play(tissue, rig, timeline, scales, po, [&](const PlaybackFrame& fr) { writer.write(fr); });
+  double output_s = seconds_since(t_loop) - run.simulate_s - run.prepare_s;
+
+  const auto t_out = Clock::now();
+  writer.close();
+  const ApexMeasures m = measure_apex(*tissue, run.rest_state.x, run.final_state.x);
+  if (run.unconverged > 0)
+    progress(a, unconverged_note(*tissue, run, po.dynamics.newton_tolerance_n));
+  const Json jaw = jaw_json(rig, run, writer.activation());
+  const SummaryInputs in{a, s, *tissue, rig, scales, writer.activation()};
+  write_json((fs::path(a.out) / "summary.json").string(), summary_json(in, run, m, jaw));
+  if (a.solver_log) write_solver_log((fs::path(a.out) / "solver.csv").string(), *tissue, run);
+  output_s += seconds_since(t_out);
+  print_apex(s, *tissue, run, m, jaw);
+  std::printf("wrote %d frames, landmarks.csv, muscles.csv%s and summary.json to %s\n", s.frames,
+              a.solver_log ? ", solver.csv" : "", a.out.c_str());
+  if (a.profile) write_profile(a.out, run, setup_s, output_s);
   return 0;
 }
 
