@@ -106,17 +106,17 @@ struct TargetSpec {
   std::vector<double> base;  // non-empty: the target is rest + pose(activation) - pose(base)
 };
 
-int run_export(const ExportArgs& a) {
-  const auto t_start = Clock::now();
-  ExportProgress progress(a.quiet);
+void check_args(const ExportArgs& a) {
   if (a.weights != "fit" && a.weights != "activation")
     throw Error("--weights '" + a.weights + "': choose fit or activation");
   if (!(a.fps > 0) || !std::isfinite(a.fps)) throw Error("--fps must be > 0");
   if (!(a.dt_s > 0) || !std::isfinite(a.dt_s)) throw Error("--dt must be > 0");
   if (!(a.tolerance_n > 0)) throw Error("--tolerance must be > 0");
   if (a.max_iterations < 1) throw Error("--max-iterations must be >= 1");
+}
 
-  // Expressions: loaded (and their names checked) before the tissue is built.
+// The expressions, loaded (and their names checked) before the tissue is built.
+std::vector<Expression> load_expressions(const ExportArgs& a) {
   std::vector<std::string> expr_names = a.expressions;
   if (expr_names.empty()) {
     for (const std::string& n : builtin_expressions())
@@ -130,112 +130,206 @@ int run_export(const ExportArgs& a) {
     if (!seen.insert(exprs.back().name).second)
       throw Error("--expressions: expression '" + exprs.back().name + "' is given twice");
   }
+  return exprs;
+}
 
-  progress.line("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
-  auto tissue = std::make_shared<Tissue>(a.face.build());
-  const Rig rig = build_rig(*tissue, load_rig_spec(a.rig.empty() ? default_rig_path() : a.rig));
-  const std::size_t nm = rig.muscles.size();
-  std::vector<Timeline> timelines;
-  for (const Expression& e : exprs) timelines.emplace_back(rig, e);
-
-  // Muscle (and group) targets.
-  std::vector<TargetSpec> muscle_targets;
-  auto add_group = [&](const std::string& name, const std::string& context) {
-    for (const TargetSpec& t : muscle_targets)
-      if (t.name == name) throw Error(context + ": muscle '" + name + "' is given twice");
-    const std::vector<int> ks = rig.resolve(name, context);
-    TargetSpec t{name, ks.size() == 1 ? "muscle" : "group", std::vector<double>(nm, 0.0), {}};
+// The muscle (and group) targets of --muscles.
+class MuscleTargets {
+ public:
+  explicit MuscleTargets(const Rig& rig) : rig_(rig) {}
+  void add_group(const std::string& name) {
+    for (const TargetSpec& t : list)
+      if (t.name == name) throw Error("--muscles: muscle '" + name + "' is given twice");
+    const std::vector<int> ks = rig_.resolve(name, "--muscles");
+    TargetSpec t{name,
+                 ks.size() == 1 ? "muscle" : "group",
+                 std::vector<double>(rig_.muscles.size(), 0.0),
+                 {}};
     for (int k : ks) t.activation[k] = 1.0;
-    muscle_targets.push_back(std::move(t));
-  };
+    list.push_back(std::move(t));
+  }
+  // The groups the ARKit aliases need (mentalis, orbicularis_oris), when the rig has them.
+  void add_alias_groups() {
+    for (const MorphAlias& al : arkit_alias_table()) {
+      if (rig_.find(al.target) >= 0) continue;
+      bool known = false;
+      for (const Muscle& m : rig_.muscles) known = known || m.name.rfind(al.target + ".", 0) == 0;
+      bool have = false;
+      for (const TargetSpec& t : list) have = have || t.name == al.target;
+      if (known && !have) add_group(al.target);
+    }
+  }
+  // The ARKit shapes that are combinations of muscles, when the rig has their muscles.
+  void add_arkit_shapes() {
+    for (const ArkitShape& shape : arkit_shape_table()) {
+      if (auto act = arkit_shape_activation(rig_, shape))
+        list.push_back({shape.name, "arkit", act->activation, act->base});
+    }
+  }
+  std::vector<TargetSpec> list;
+
+ private:
+  const Rig& rig_;
+};
+
+std::vector<TargetSpec> muscle_targets(const ExportArgs& a, const Rig& rig,
+                                       const std::vector<Expression>& exprs) {
+  MuscleTargets targets(rig);
   const bool all = a.muscles.size() == 1 && a.muscles[0] == "all";
   const bool none = a.muscles.size() == 1 && a.muscles[0] == "none";
   if (all) {
-    for (const Muscle& m : rig.muscles) add_group(m.name, "--muscles");
+    for (const Muscle& m : rig.muscles) targets.add_group(m.name);
     if (a.arkit) {
-      // The groups the ARKit aliases need (mentalis, orbicularis_oris), when the rig has them.
-      for (const MorphAlias& al : arkit_alias_table()) {
-        if (rig.find(al.target) >= 0) continue;
-        bool known = false;
-        for (const Muscle& m : rig.muscles) known = known || m.name.rfind(al.target + ".", 0) == 0;
-        bool have = false;
-        for (const TargetSpec& t : muscle_targets) have = have || t.name == al.target;
-        if (known && !have) add_group(al.target, "--muscles");
-      }
-      // The ARKit shapes that are combinations of muscles, when the rig has their muscles.
-      for (const ArkitShape& shape : arkit_shape_table()) {
-        if (auto act = arkit_shape_activation(rig, shape))
-          muscle_targets.push_back({shape.name, "arkit", act->activation, act->base});
-      }
+      targets.add_alias_groups();
+      targets.add_arkit_shapes();
     }
   } else if (!none) {
     for (const std::string& n : a.muscles) {
       if (n == "all" || n == "none")
         throw Error("--muscles: '" + n + "' stands alone (all, none, or a list of muscles)");
-      add_group(n, "--muscles");
+      targets.add_group(n);
     }
   }
-  for (const TargetSpec& t : muscle_targets) {
+  for (const TargetSpec& t : targets.list) {
     for (const Expression& e : exprs)
       if (e.name == t.name)
         throw Error("expression '" + e.name + "' has the name of a muscle target");
   }
+  return std::move(targets.list);
+}
 
-  // Static apex poses, memoised by activation vector (kiss and orbicularis_oris coincide).
-  auto static_model = rig.model(tissue, static_options(a.tolerance_n, a.max_iterations, a.threads));
-  Simulator static_sim(static_model);
-  std::map<std::vector<double>, std::vector<Vec3>> apex_cache;
-  SolveStats static_stats;
-  auto apex = [&](const std::vector<double>& act) -> const std::vector<Vec3>& {
-    auto it = apex_cache.find(act);
-    if (it != apex_cache.end()) return it->second;
+// Static apex poses on one simulator, memoised by activation vector (kiss and orbicularis_oris
+// coincide).
+class ApexPoses {
+ public:
+  ApexPoses(const Tissue& tissue, const Rig& rig, std::shared_ptr<const Model> model)
+      : tissue_(tissue), rig_(rig), sim_(std::move(model)) {}
+  const std::vector<Vec3>& operator()(const std::vector<double>& act) {
+    auto it = cache_.find(act);
+    if (it != cache_.end()) return it->second;
     StepStats st;
-    const Eigen::VectorXd x = static_pose(static_sim, rig, act, {}, 0.25, &st);
-    static_stats.note(st);
-    return apex_cache.emplace(act, skin_positions(*tissue, x)).first->second;
-  };
+    const Eigen::VectorXd x = static_pose(sim_, rig_, act, {}, 0.25, &st);
+    stats.note(st);
+    return cache_.emplace(act, skin_positions(tissue_, x)).first->second;
+  }
+  [[nodiscard]] std::size_t solves() const { return cache_.size(); }
+  SolveStats stats;
 
-  const auto t_static = Clock::now();
-  progress.line("static apex poses: " + std::to_string(exprs.size()) + " expressions, " +
-                std::to_string(muscle_targets.size()) + " muscle targets, " +
-                std::to_string(tissue->num_nodes()) + " nodes");
+ private:
+  const Tissue& tissue_;
+  const Rig& rig_;
+  Simulator sim_;
+  std::map<std::vector<double>, std::vector<Vec3>> cache_;
+};
+
+// What the stages of one export share.
+struct ExportRun {
+  const ExportArgs& a;
+  ExportProgress& progress;
+  std::shared_ptr<Tissue> tissue;
+  const Rig& rig;
+  const std::vector<Expression>& exprs;
+  std::vector<Timeline> timelines;
+  std::vector<std::vector<double>> apex_acts;  // per expression, the activation at its apex
   FaceExport fx;
-  const TriMesh skin = tissue->surface(Surface::Skin);
+};
+
+// The static apex of each expression and each muscle target, and the neutral face.
+void static_targets(ExportRun& r, const std::vector<TargetSpec>& targets) {
+  const ExportArgs& a = r.a;
+  auto static_model =
+      r.rig.model(r.tissue, static_options(a.tolerance_n, a.max_iterations, a.threads));
+  ApexPoses apex(*r.tissue, r.rig, static_model);
+  const auto t_static = Clock::now();
+  r.progress.line("static apex poses: " + std::to_string(r.exprs.size()) + " expressions, " +
+                  std::to_string(targets.size()) + " muscle targets, " +
+                  std::to_string(r.tissue->num_nodes()) + " nodes");
+  FaceExport& fx = r.fx;
+  const TriMesh skin = r.tissue->surface(Surface::Skin);
   fx.neutral = skin.positions;
   fx.triangles = skin.triangles;
   fx.uv = skin.uv;
   fx.arkit_aliases = a.arkit;
-  fx.parts = teeth_parts(*static_model, rig);
-  const int total_static = static_cast<int>(exprs.size() + muscle_targets.size());
+  fx.parts = teeth_parts(*static_model, r.rig);
+  const int total_static = static_cast<int>(r.exprs.size() + targets.size());
   int done = 0;
-  std::vector<std::vector<double>> apex_acts;
-  for (std::size_t e = 0; e < exprs.size(); ++e) {
-    apex_acts.push_back(timelines[e].at(timelines[e].last_key_s()));
+  for (std::size_t e = 0; e < r.exprs.size(); ++e) {
+    r.apex_acts.push_back(r.timelines[e].at(r.timelines[e].last_key_s()));
     ExpressionPoses p;
-    p.name = exprs[e].name;
-    p.apex = apex(apex_acts.back());
+    p.name = r.exprs[e].name;
+    p.apex = apex(r.apex_acts.back());
     fx.expressions.push_back(std::move(p));
-    progress.step("apex poses", ++done, total_static);
+    r.progress.step("apex poses", ++done, total_static);
   }
-  for (const TargetSpec& t : muscle_targets) {
+  for (const TargetSpec& t : targets) {
     std::vector<Vec3> pose = apex(t.activation);
     if (!t.base.empty()) {
       const std::vector<Vec3>& base = apex(t.base);
       for (std::size_t v = 0; v < pose.size(); ++v) pose[v] = fx.neutral[v] + pose[v] - base[v];
     }
     fx.muscles.push_back({t.name, std::move(pose), t.kind});
-    progress.step("apex poses", ++done, total_static);
+    r.progress.step("apex poses", ++done, total_static);
   }
-  {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "%zu static solves in %.1f s", apex_cache.size(),
-                  seconds_since(t_static));
-    progress.line(buf);
-  }
-  if (static_stats.unconverged > 0)
-    progress.line(stats_note("static apex poses", static_stats, a.tolerance_n));
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%zu static solves in %.1f s", apex.solves(),
+                seconds_since(t_static));
+  r.progress.line(buf);
+  if (apex.stats.unconverged > 0)
+    r.progress.line(stats_note("static apex poses", apex.stats, a.tolerance_n));
+}
 
-  // Simulated animations (backward Euler), one per expression.
+// Expression `e` simulated from rest (backward Euler on the prepared `sim`): its frames, their
+// records and, with --weights activation, its weights.
+void animate(ExportRun& r, Simulator& sim, std::size_t e) {
+  const ExportArgs& a = r.a;
+  const Expression& expr = r.exprs[e];
+  const auto t0 = Clock::now();
+  const double frame_dt = 1.0 / a.fps;
+  const double duration = a.duration_s > 0 ? a.duration_s : expr.duration_s;
+  const int frames = std::max(1, static_cast<int>(std::lround(duration * a.fps))) + 1;
+  {
+    std::ostringstream s;
+    s << "simulating '" << expr.name << "': " << frames << " frames over " << duration << " s at "
+      << a.fps << " fps, backward Euler with dt = " << sim.model().options().time_step_s * 1e3
+      << " ms";
+    r.progress.line(s.str());
+  }
+  ExpressionPoses& p = r.fx.expressions[e];
+  p.fps = a.fps;
+  p.log.expression = expr.name;
+  p.log.source = expr.source;
+  p.log.fps = a.fps;
+  p.log.muscles = r.rig.names();
+  PlaybackOptions po;
+  po.fps = a.fps;
+  po.duration_s = std::max(duration, frame_dt);  // an animation: a frame after the first at least
+  const int landmarks = r.tissue->face.landmark_vertices;
+  const PlaybackResult run = play(sim, r.rig, r.timelines[e], {}, po, [&](const PlaybackFrame& fr) {
+    // The frame's own time, f / fps, rather than the steps' sum.
+    const double t_frame = fr.index * frame_dt;
+    const std::vector<double> act = r.timelines[e].at(t_frame);
+    p.frames.push_back(skin_positions(*r.tissue, fr.state->x));
+    FrameRecord rec;
+    rec.t_s = t_frame;
+    rec.activation = act;
+    for (std::size_t k = 0; k < r.rig.muscles.size(); ++k)
+      rec.force_n.push_back(fr.state->muscle[k].force_n);
+    rec.landmarks.assign(p.frames.back().begin(), p.frames.back().begin() + landmarks);
+    p.log.frames.push_back(std::move(rec));
+    if (a.weights == "activation") p.weights.push_back(activation_weight(act, r.apex_acts[e]));
+    r.progress.step("simulating '" + expr.name + "'", fr.index + 1, frames);
+  });
+  const SolveStats stats{static_cast<int>(run.steps), run.unconverged, run.worst_residual_n};
+  if (stats.unconverged > 0)
+    r.progress.line(stats_note("'" + expr.name + "'", stats, a.tolerance_n));
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "'%s' simulated in %.1f s", expr.name.c_str(), seconds_since(t0));
+  r.progress.line(buf);
+}
+
+// The simulated animations (backward Euler), one per expression, on one prepared simulator.
+void animations(ExportRun& r) {
+  const ExportArgs& a = r.a;
   const double frame_dt = 1.0 / a.fps;
   const int steps_per_frame = std::max(1, static_cast<int>(std::ceil(frame_dt / a.dt_s - 1e-9)));
   DynamicsOptions dopt;
@@ -244,58 +338,12 @@ int run_export(const ExportArgs& a) {
   dopt.newton_tolerance_n = a.tolerance_n;
   dopt.newton_max_iterations = a.max_iterations;
   dopt.threads = a.threads;
-  auto model = rig.model(tissue, dopt);
-  Simulator sim(model);
+  Simulator sim(r.rig.model(r.tissue, dopt));
   sim.prepare();
-  const int landmarks = tissue->face.landmark_vertices;
-  std::vector<std::string> muscle_names = rig.names();
-  for (std::size_t e = 0; e < exprs.size(); ++e) {
-    const auto t0 = Clock::now();
-    const double duration = a.duration_s > 0 ? a.duration_s : exprs[e].duration_s;
-    const int frames = std::max(1, static_cast<int>(std::lround(duration * a.fps))) + 1;
-    {
-      std::ostringstream s;
-      s << "simulating '" << exprs[e].name << "': " << frames << " frames over " << duration
-        << " s at " << a.fps << " fps, backward Euler with dt = " << dopt.time_step_s * 1e3
-        << " ms";
-      progress.line(s.str());
-    }
-    ExpressionPoses& p = fx.expressions[e];
-    p.fps = a.fps;
-    p.log.expression = exprs[e].name;
-    p.log.source = exprs[e].source;
-    p.log.fps = a.fps;
-    p.log.muscles = muscle_names;
-    State state = rest_state(*model);
-    SolveStats stats;
-    for (int f = 0; f < frames; ++f) {
-      const double t_frame = f * frame_dt;
-      if (f > 0) {
-        for (int s = 0; s < steps_per_frame; ++s) {
-          const std::vector<double> act = timelines[e].at(state.time_s + 0.5 * dopt.time_step_s);
-          stats.note(sim.step(state, make_controls(rig, act)));
-        }
-      }
-      const std::vector<double> act = timelines[e].at(t_frame);
-      p.frames.push_back(skin_positions(*tissue, state.x));
-      FrameRecord r;
-      r.t_s = t_frame;
-      r.activation = act;
-      for (std::size_t k = 0; k < nm; ++k) r.force_n.push_back(state.muscle[k].force_n);
-      r.landmarks.assign(p.frames.back().begin(), p.frames.back().begin() + landmarks);
-      p.log.frames.push_back(std::move(r));
-      if (a.weights == "activation") p.weights.push_back(activation_weight(act, apex_acts[e]));
-      progress.step("simulating '" + exprs[e].name + "'", f + 1, frames);
-    }
-    if (stats.unconverged > 0)
-      progress.line(stats_note("'" + exprs[e].name + "'", stats, a.tolerance_n));
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "'%s' simulated in %.1f s", exprs[e].name.c_str(),
-                  seconds_since(t0));
-    progress.line(buf);
-  }
+  for (std::size_t e = 0; e < r.exprs.size(); ++e) animate(r, sim, e);
+}
 
-  const std::vector<std::string> written = write_animator_export(a.out, fx);
+void print_written(const FaceExport& fx, const std::vector<std::string>& written) {
   const MorphMesh mesh = face_morph_mesh(fx);
   std::printf(
       "face.glb: %d vertices, %d triangles, %zu morph targets (%zu expressions, %zu "
@@ -304,6 +352,21 @@ int run_export(const ExportArgs& a) {
       mesh.targets.size() + mesh.aliases.size(), fx.expressions.size(), fx.muscles.size(),
       mesh.aliases.size(), mesh.animations.size());
   for (const std::string& w : written) std::printf("wrote %s\n", w.c_str());
+}
+
+int run_export(const ExportArgs& a) {
+  const auto t_start = Clock::now();
+  ExportProgress progress(a.quiet);
+  check_args(a);
+  const std::vector<Expression> exprs = load_expressions(a);
+  progress.line("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
+  auto tissue = std::make_shared<Tissue>(a.face.build());
+  const Rig rig = build_rig(*tissue, load_rig_spec(a.rig.empty() ? default_rig_path() : a.rig));
+  ExportRun r{a, progress, tissue, rig, exprs, {}, {}, {}};
+  for (const Expression& e : exprs) r.timelines.emplace_back(rig, e);
+  static_targets(r, muscle_targets(a, rig, exprs));
+  animations(r);
+  print_written(r.fx, write_animator_export(a.out, r.fx));
   std::printf("export done in %.1f s\n", seconds_since(t_start));
   return 0;
 }

@@ -73,6 +73,13 @@ struct PlaybackResult {
 PlaybackResult play(std::shared_ptr<const Tissue> tissue, const Rig& rig, const Timeline& timeline,
                     const std::vector<double>& scales, const PlaybackOptions& options,
                     const std::function<void(const PlaybackFrame&)>& on_frame = {});
+// The same on a prepared simulator, from rest: plays in a row share its factorisations, which a
+// new simulator computes again. The model sets the integrator and the time step (which should
+// divide the frame interval); options.dynamics and options.dt_s are not read, prepare_s is 0 and
+// profile holds the simulator's figures since its last reset_profile.
+PlaybackResult play(Simulator& sim, const Rig& rig, const Timeline& timeline,
+                    const std::vector<double>& scales, const PlaybackOptions& options,
+                    const std::function<void(const PlaybackFrame&)>& on_frame = {});
 
 // The load increments of a static solve from `s` to the controls `c`: enough that no muscle's
 // input moves by more than `increment` x F_max per solve.
