@@ -280,12 +280,235 @@ std::string index_html(const DemoArgs& a, const Tissue& tissue,
   return h.str();
 }
 
-int run_demo(const DemoArgs& a) {
-  const auto t_start = Clock::now();
+// What the stages of one demo share.
+struct Demo {
+  const DemoArgs& a;
+  DemoProgress& progress;
+  std::shared_ptr<const Tissue> tissue;
+  const Rig& rig;
+  Eigen::VectorXd rest;
+  fs::path out;
+};
+
+void check_args(const DemoArgs& a) {
   if (a.expressions.empty()) throw Error("demo: --expressions is empty");
   if (a.size < 64 || a.size > 4096) throw Error("demo: --size must be 64-4096 px");
   if (a.movie_size < 64 || a.movie_size > 4096)
     throw Error("demo: --movie-size must be 64-4096 px");
+}
+
+// The apex (the static equilibrium at the final activation) and the motion over time.
+ExpressionResult simulate(const Demo& d, Simulator& apex_sim, const Expression& e,
+                          const Timeline& tl) {
+  ExpressionResult r;
+  r.name = e.name;
+  r.description = e.description;
+  r.apex_activation = tl.at(std::max(tl.last_key_s(), e.duration_s));
+  r.apex = static_pose(apex_sim, d.rig, r.apex_activation, {}, 0.25, &r.stats);
+  r.m = measure_apex(*d.tissue, d.rest, r.apex);
+  if (!r.stats.converged)
+    d.progress.note(e.name + ": the apex solve stopped at a residual of " +
+                    fmt(r.stats.residual_n, 4).substr(1) + " N");
+  d.progress.advance(e.name + ": apex");
+  PlaybackOptions po;
+  po.duration_s = e.duration_s;
+  po.fps = d.a.fps;
+  po.dt_s = d.a.dt_s;
+  po.dynamics.integrator = Integrator::BackwardEuler;
+  po.dynamics.threads = d.a.threads;
+  const PlaybackResult run = play(d.tissue, d.rig, tl, {}, po, [&](const PlaybackFrame& f) {
+    r.t.push_back(f.t_s);
+    r.activation.push_back(f.activation);
+    r.force.emplace_back();
+    for (const auto& ms : f.state->muscle) r.force.back().push_back(ms.force_n);
+    r.frames.push_back(f.state->x);
+  });
+  r.simulate_s = run.simulate_s;
+  d.progress.advance(e.name + ": motion (" + std::to_string(run.frames) + " frames)");
+  return r;
+}
+
+// The expression's pictures (frontal, compare, lateral, mouth, heat map, muscles) and plots.
+void write_pictures(const Demo& d, const ExpressionResult& r, const fs::path& dir) {
+  const Tissue& tissue = *d.tissue;
+  const Rig& rig = d.rig;
+  const Eigen::VectorXd& rest = d.rest;
+  RenderOptions ro;
+  ro.width = ro.height = d.a.size;
+  const std::vector<double> zero(rig.muscles.size(), 0.0);
+  ro.title = "neutral";
+  const Image neutral = render_view(tissue, rest, nullptr, &rig, &zero, ro);
+  ro.title = r.name;
+  const Image apex = render_view(tissue, r.apex, nullptr, &rig, &r.apex_activation, ro);
+  write_png((dir / "frontal.png").string(), apex);
+  write_png((dir / "compare.png").string(), hstack({neutral, apex}, 8, {255, 255, 255, 255}));
+  ro.view = View::Right;
+  write_png((dir / "lateral.png").string(),
+            render_view(tissue, r.apex, nullptr, &rig, &r.apex_activation, ro));
+  ro.view = View::Mouth;
+  ro.title = "neutral";
+  const Image mouth0 = render_view(tissue, rest, nullptr, &rig, &zero, ro);
+  ro.title = r.name;
+  const Image mouth1 = render_view(tissue, r.apex, nullptr, &rig, &r.apex_activation, ro);
+  write_png((dir / "mouth.png").string(), hstack({mouth0, mouth1}, 8, {255, 255, 255, 255}));
+  ro.view = View::Frontal;
+  ro.heatmap = true;
+  ro.title = r.name + ": |d| from rest";
+  write_png((dir / "heatmap.png").string(),
+            render_view(tissue, r.apex, &rest, &rig, &r.apex_activation, ro));
+  ro.heatmap = false;
+  ro.layers = parse_layers("skin,muscles");
+  ro.title = r.name + ": muscles";
+  write_png((dir / "muscles.png").string(),
+            render_view(tissue, r.apex, nullptr, &rig, &r.apex_activation, ro));
+  write_svg((dir / "forces.svg").string(), forces_figure(rig, r));
+  write_svg((dir / "landmarks.svg").string(), landmarks_figure(tissue, r));
+}
+
+// The motion as an MP4 and a GIF.
+void write_movie(const Demo& d, const ExpressionResult& r, const fs::path& dir) {
+  RenderOptions mo;
+  mo.width = mo.height = d.a.movie_size;
+  MovieOptions vo;
+  vo.fps = d.a.fps;
+  MovieSet movie({(dir / (r.name + ".mp4")).string(), (dir / (r.name + ".gif")).string()},
+                 d.a.movie_size, d.a.movie_size, vo);
+  for (std::size_t f = 0; f < r.frames.size(); ++f) {
+    char title[64];
+    std::snprintf(title, sizeof title, "%s  t = %.2f s", r.name.c_str(), r.t[f]);
+    mo.title = title;
+    movie.write(render_view(*d.tissue, r.frames[f], nullptr, &d.rig, &r.activation[f], mo));
+  }
+  movie.finish();
+}
+
+Json summary_entry(const Expression& e, const ExpressionResult& r) {
+  return {{"source", e.source},
+          {"measures", demo_measures_json(r.m)},
+          {"apex_solve",
+           {{"iterations", r.stats.iterations},
+            {"residual_n", r.stats.residual_n},
+            {"converged", r.stats.converged}}},
+          {"motion_simulate_s", r.simulate_s},
+          {"frames", r.frames.size()}};
+}
+
+// Each expression: its folder, apex, motion, pictures, plots and movie.
+std::vector<ExpressionResult> run_expressions(const Demo& d, const std::vector<Expression>& exprs,
+                                              Simulator& apex_sim, Json& summary_expressions) {
+  std::vector<ExpressionResult> results;
+  for (const Expression& e : exprs) {
+    const Timeline tl(d.rig, e);
+    const fs::path dir = d.out / e.name;
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec) throw file_error(dir.string(), "cannot create folder: " + ec.message());
+    ExpressionResult r = simulate(d, apex_sim, e, tl);
+    write_pictures(d, r, dir);
+    d.progress.advance(e.name + ": pictures and plots");
+    if (d.a.movies) write_movie(d, r, dir);
+    d.progress.advance(e.name + ": movie");
+    summary_expressions[e.name] = summary_entry(e, r);
+    results.push_back(std::move(r));
+  }
+  return results;
+}
+
+// The grids of all expressions: skin-shaded with neutral first (frontal, and the mouth close-up
+// the paper compares), and the heat maps on one colour scale.
+void write_grids(const Demo& d, const std::vector<ExpressionResult>& results) {
+  std::vector<RenderPanel> panels{{"neutral", &d.rest, nullptr}};
+  for (const auto& r : results) panels.push_back({r.name, &r.apex, &r.apex_activation});
+  const int columns = static_cast<int>(panels.size());
+  RenderOptions go;
+  go.width = go.height = d.a.size;
+  write_png((d.out / "grid.png").string(),
+            render_grid(*d.tissue, panels, &d.rest, &d.rig, go, columns));
+  go.view = View::Mouth;
+  go.height = d.a.size * 3 / 4;
+  write_png((d.out / "grid-mouth.png").string(),
+            render_grid(*d.tissue, panels, &d.rest, &d.rig, go, columns));
+  go.view = View::Frontal;
+  go.height = d.a.size;
+  go.heatmap = true;
+  panels.erase(panels.begin());
+  write_png((d.out / "grid-heatmap.png").string(),
+            render_grid(*d.tissue, panels, &d.rest, &d.rig, go, std::min<int>(4, panels.size())));
+}
+
+// The single-muscle targets of the .glb, the groups the ARKit aliases need and the ARKit shapes
+// that are combinations of muscles, as `sabiom export` makes them (docs/CLI.md).
+void add_muscle_targets(const Demo& d, const DynamicsOptions& stat, FaceExport& fe) {
+  const Tissue& tissue = *d.tissue;
+  const Rig& rig = d.rig;
+  const int M = static_cast<int>(rig.muscles.size());
+  DynamicsOptions loose = stat;
+  loose.newton_tolerance_n = std::max(d.a.tolerance_n, 1e-3);
+  loose.newton_max_iterations = std::min(d.a.max_iterations, 20);
+  Simulator sim(rig.model(d.tissue, loose));
+  auto pose = [&](const std::vector<double>& act) {
+    return skin_positions(tissue, static_pose(sim, rig, act, {}, 0.5));
+  };
+  for (int k = 0; k < M; ++k) {
+    std::vector<double> act(M, 0.0);
+    act[k] = 1.0;
+    fe.muscles.push_back({rig.muscles[k].name, pose(act), "muscle"});
+  }
+  for (const MorphAlias& al : arkit_alias_table()) {
+    if (rig.find(al.target) >= 0) continue;
+    bool have = false;
+    for (const MorphTarget& t : fe.muscles) have = have || t.name == al.target;
+    std::vector<double> act(M, 0.0);
+    for (int k = 0; k < M; ++k)
+      if (rig.muscles[k].name.rfind(al.target + ".", 0) == 0) act[k] = 1.0;
+    if (have || std::find(act.begin(), act.end(), 1.0) == act.end()) continue;
+    fe.muscles.push_back({al.target, pose(act), "group"});
+  }
+  for (const ArkitShape& shape : arkit_shape_table()) {
+    const auto act = arkit_shape_activation(rig, shape);
+    if (!act) continue;
+    std::vector<Vec3> p = pose(act->activation);
+    if (!act->base.empty()) {
+      const std::vector<Vec3> base = pose(act->base);
+      for (std::size_t v = 0; v < p.size(); ++v) p[v] = fe.neutral[v] + p[v] - base[v];
+    }
+    fe.muscles.push_back({shape.name, std::move(p), "arkit"});
+  }
+}
+
+// Exports: expression targets and animations, single-muscle targets.
+std::vector<std::string> write_exports(const Demo& d, const std::vector<ExpressionResult>& results,
+                                       const Simulator& apex_sim, const DynamicsOptions& stat) {
+  const Tissue& tissue = *d.tissue;
+  FaceExport fe;
+  fe.neutral = skin_positions(tissue, d.rest);
+  fe.triangles = tissue.face.skin.triangles;
+  fe.uv = tissue.face.skin.uv;
+  fe.parts = teeth_parts(apex_sim.model(), d.rig);
+  for (const auto& r : results) {
+    ExpressionPoses p;
+    p.name = r.name;
+    p.apex = skin_positions(tissue, r.apex);
+    p.fps = d.a.fps;
+    for (const auto& x : r.frames) p.frames.push_back(skin_positions(tissue, x));
+    fe.expressions.push_back(std::move(p));
+  }
+  if (d.a.muscle_targets) add_muscle_targets(d, stat, fe);
+  return write_animator_export((d.out / "export").string(), fe);
+}
+
+void print_table(const std::vector<ExpressionResult>& results) {
+  std::printf("%-10s %9s %9s %9s %9s %9s %9s\n", "expression", "corner R", "corner L", "width %",
+              "dz 0", "dz 17", "gap 13-14");
+  for (const auto& r : results)
+    std::printf("%-10s %9.2f %9.2f %9.1f %9.2f %9.2f %9.2f\n", r.name.c_str(),
+                r.m.corner_right.norm_mm, r.m.corner_left.norm_mm, r.m.width_change_pct,
+                r.m.upper_lip_dz_mm, r.m.lower_lip_dz_mm, r.m.opening_mid_change_mm);
+}
+
+int run_demo(const DemoArgs& a) {
+  const auto t_start = Clock::now();
+  check_args(a);
   std::vector<Expression> exprs;
   for (const std::string& e : a.expressions) exprs.push_back(load_expression(find_expression(e)));
   const fs::path out(a.out);
@@ -297,181 +520,18 @@ int run_demo(const DemoArgs& a) {
   progress.note("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
   auto tissue = std::make_shared<const Tissue>(a.face.build());
   const Rig rig = default_rig(*tissue);
-  const int M = static_cast<int>(rig.muscles.size());
   const DynamicsOptions stat = static_options(a.tolerance_n, a.max_iterations, a.threads);
-  const Eigen::VectorXd rest = rest_positions(*tissue);
+  const Demo d{a, progress, tissue, rig, rest_positions(*tissue), out};
   // One simulator for the apex solves: they share its symbolic factorisation.
   Simulator apex_sim(rig.model(tissue, stat));
   progress.advance("tissue and rig");
 
-  std::vector<ExpressionResult> results;
   Json summary_expressions = Json::object();
-  for (const Expression& e : exprs) {
-    ExpressionResult r;
-    r.name = e.name;
-    r.description = e.description;
-    const Timeline tl(rig, e);
-    const fs::path dir = out / e.name;
-    fs::create_directories(dir, ec);
-    if (ec) throw file_error(dir.string(), "cannot create folder: " + ec.message());
-    // The apex: the static equilibrium at the final activation.
-    r.apex_activation = tl.at(std::max(tl.last_key_s(), e.duration_s));
-    r.apex = static_pose(apex_sim, rig, r.apex_activation, {}, 0.25, &r.stats);
-    r.m = measure_apex(*tissue, rest, r.apex);
-    if (!r.stats.converged)
-      progress.note(e.name + ": the apex solve stopped at a residual of " +
-                    fmt(r.stats.residual_n, 4).substr(1) + " N");
-    progress.advance(e.name + ": apex");
-    // The motion over time.
-    PlaybackOptions po;
-    po.duration_s = e.duration_s;
-    po.fps = a.fps;
-    po.dt_s = a.dt_s;
-    po.dynamics.integrator = Integrator::BackwardEuler;
-    po.dynamics.threads = a.threads;
-    const PlaybackResult run = play(tissue, rig, tl, {}, po, [&](const PlaybackFrame& f) {
-      r.t.push_back(f.t_s);
-      r.activation.push_back(f.activation);
-      r.force.emplace_back();
-      for (const auto& ms : f.state->muscle) r.force.back().push_back(ms.force_n);
-      r.frames.push_back(f.state->x);
-    });
-    r.simulate_s = run.simulate_s;
-    progress.advance(e.name + ": motion (" + std::to_string(run.frames) + " frames)");
-    // Pictures.
-    RenderOptions ro;
-    ro.width = ro.height = a.size;
-    const std::vector<double> zero(M, 0.0);
-    ro.title = "neutral";
-    const Image neutral = render_view(*tissue, rest, nullptr, &rig, &zero, ro);
-    ro.title = e.name;
-    const Image apex = render_view(*tissue, r.apex, nullptr, &rig, &r.apex_activation, ro);
-    write_png((dir / "frontal.png").string(), apex);
-    write_png((dir / "compare.png").string(), hstack({neutral, apex}, 8, {255, 255, 255, 255}));
-    ro.view = View::Right;
-    write_png((dir / "lateral.png").string(),
-              render_view(*tissue, r.apex, nullptr, &rig, &r.apex_activation, ro));
-    ro.view = View::Mouth;
-    ro.title = "neutral";
-    const Image mouth0 = render_view(*tissue, rest, nullptr, &rig, &zero, ro);
-    ro.title = e.name;
-    const Image mouth1 = render_view(*tissue, r.apex, nullptr, &rig, &r.apex_activation, ro);
-    write_png((dir / "mouth.png").string(), hstack({mouth0, mouth1}, 8, {255, 255, 255, 255}));
-    ro.view = View::Frontal;
-    ro.heatmap = true;
-    ro.title = e.name + ": |d| from rest";
-    write_png((dir / "heatmap.png").string(),
-              render_view(*tissue, r.apex, &rest, &rig, &r.apex_activation, ro));
-    ro.heatmap = false;
-    ro.layers = parse_layers("skin,muscles");
-    ro.title = e.name + ": muscles";
-    write_png((dir / "muscles.png").string(),
-              render_view(*tissue, r.apex, nullptr, &rig, &r.apex_activation, ro));
-    write_svg((dir / "forces.svg").string(), forces_figure(rig, r));
-    write_svg((dir / "landmarks.svg").string(), landmarks_figure(*tissue, r));
-    progress.advance(e.name + ": pictures and plots");
-    if (a.movies) {
-      RenderOptions mo;
-      mo.width = mo.height = a.movie_size;
-      MovieOptions vo;
-      vo.fps = a.fps;
-      MovieSet movie({(dir / (e.name + ".mp4")).string(), (dir / (e.name + ".gif")).string()},
-                     a.movie_size, a.movie_size, vo);
-      for (std::size_t f = 0; f < r.frames.size(); ++f) {
-        char title[64];
-        std::snprintf(title, sizeof title, "%s  t = %.2f s", e.name.c_str(), r.t[f]);
-        mo.title = title;
-        movie.write(render_view(*tissue, r.frames[f], nullptr, &rig, &r.activation[f], mo));
-      }
-      movie.finish();
-    }
-    progress.advance(e.name + ": movie");
-    summary_expressions[e.name] = {{"source", e.source},
-                                   {"measures", demo_measures_json(r.m)},
-                                   {"apex_solve",
-                                    {{"iterations", r.stats.iterations},
-                                     {"residual_n", r.stats.residual_n},
-                                     {"converged", r.stats.converged}}},
-                                   {"motion_simulate_s", r.simulate_s},
-                                   {"frames", r.frames.size()}};
-    results.push_back(std::move(r));
-  }
-
-  // The grids of all expressions: skin-shaded with neutral first (frontal, and the mouth
-  // close-up the paper compares), and the heat maps on one colour scale.
-  {
-    std::vector<RenderPanel> panels{{"neutral", &rest, nullptr}};
-    for (const auto& r : results) panels.push_back({r.name, &r.apex, &r.apex_activation});
-    const int columns = static_cast<int>(panels.size());
-    RenderOptions go;
-    go.width = go.height = a.size;
-    write_png((out / "grid.png").string(), render_grid(*tissue, panels, &rest, &rig, go, columns));
-    go.view = View::Mouth;
-    go.height = a.size * 3 / 4;
-    write_png((out / "grid-mouth.png").string(),
-              render_grid(*tissue, panels, &rest, &rig, go, columns));
-    go.view = View::Frontal;
-    go.height = a.size;
-    go.heatmap = true;
-    panels.erase(panels.begin());
-    write_png((out / "grid-heatmap.png").string(),
-              render_grid(*tissue, panels, &rest, &rig, go, std::min<int>(4, panels.size())));
-  }
+  const std::vector<ExpressionResult> results =
+      run_expressions(d, exprs, apex_sim, summary_expressions);
+  write_grids(d, results);
   progress.advance("grids");
-
-  // Exports: expression targets and animations, single-muscle targets.
-  FaceExport fe;
-  fe.neutral = skin_positions(*tissue, rest);
-  fe.triangles = tissue->face.skin.triangles;
-  fe.uv = tissue->face.skin.uv;
-  fe.parts = teeth_parts(apex_sim.model(), rig);
-  for (const auto& r : results) {
-    ExpressionPoses p;
-    p.name = r.name;
-    p.apex = skin_positions(*tissue, r.apex);
-    p.fps = a.fps;
-    for (const auto& x : r.frames) p.frames.push_back(skin_positions(*tissue, x));
-    fe.expressions.push_back(std::move(p));
-  }
-  if (a.muscle_targets) {
-    DynamicsOptions loose = stat;
-    loose.newton_tolerance_n = std::max(a.tolerance_n, 1e-3);
-    loose.newton_max_iterations = std::min(a.max_iterations, 20);
-    Simulator sim(rig.model(tissue, loose));
-    for (int k = 0; k < M; ++k) {
-      std::vector<double> act(M, 0.0);
-      act[k] = 1.0;
-      const Eigen::VectorXd x = static_pose(sim, rig, act, {}, 0.5);
-      fe.muscles.push_back({rig.muscles[k].name, skin_positions(*tissue, x), "muscle"});
-    }
-    // The groups the ARKit aliases need (mentalis, orbicularis_oris), as `sabiom export` makes
-    // them.
-    for (const MorphAlias& al : arkit_alias_table()) {
-      if (rig.find(al.target) >= 0) continue;
-      bool have = false;
-      for (const MorphTarget& t : fe.muscles) have = have || t.name == al.target;
-      std::vector<double> act(M, 0.0);
-      for (int k = 0; k < M; ++k)
-        if (rig.muscles[k].name.rfind(al.target + ".", 0) == 0) act[k] = 1.0;
-      if (have || std::find(act.begin(), act.end(), 1.0) == act.end()) continue;
-      const Eigen::VectorXd x = static_pose(sim, rig, act, {}, 0.5);
-      fe.muscles.push_back({al.target, skin_positions(*tissue, x), "group"});
-    }
-    // The ARKit shapes that are combinations of muscles (docs/CLI.md, `sabiom export`).
-    for (const ArkitShape& shape : arkit_shape_table()) {
-      const auto act = arkit_shape_activation(rig, shape);
-      if (!act) continue;
-      std::vector<Vec3> pose =
-          skin_positions(*tissue, static_pose(sim, rig, act->activation, {}, 0.5));
-      if (!act->base.empty()) {
-        const std::vector<Vec3> base =
-            skin_positions(*tissue, static_pose(sim, rig, act->base, {}, 0.5));
-        for (std::size_t v = 0; v < pose.size(); ++v) pose[v] = fe.neutral[v] + pose[v] - base[v];
-      }
-      fe.muscles.push_back({shape.name, std::move(pose), "arkit"});
-    }
-  }
-  const std::vector<std::string> exports = write_animator_export((out / "export").string(), fe);
+  const std::vector<std::string> exports = write_exports(d, results, apex_sim, stat);
   progress.advance("exports");
 
   const double total_s = seconds_since(t_start);
@@ -486,13 +546,7 @@ int run_demo(const DemoArgs& a) {
   write_text(out / "summary.json", summary.dump(2) + "\n");
   write_text(out / "index.html", index_html(a, *tissue, results, exports, total_s));
   progress.advance("index.html");
-
-  std::printf("%-10s %9s %9s %9s %9s %9s %9s\n", "expression", "corner R", "corner L", "width %",
-              "dz 0", "dz 17", "gap 13-14");
-  for (const auto& r : results)
-    std::printf("%-10s %9.2f %9.2f %9.1f %9.2f %9.2f %9.2f\n", r.name.c_str(),
-                r.m.corner_right.norm_mm, r.m.corner_left.norm_mm, r.m.width_change_pct,
-                r.m.upper_lip_dz_mm, r.m.lower_lip_dz_mm, r.m.opening_mid_change_mm);
+  print_table(results);
   std::printf("demo done in %.0f s: open %s\n", total_s,
               fs::absolute(out / "index.html").lexically_normal().c_str());
   return 0;
