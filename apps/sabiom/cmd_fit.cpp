@@ -68,11 +68,7 @@ std::vector<int> resolve_muscles(const Rig& rig, const std::string& list) {
   return {picked.begin(), picked.end()};
 }
 
-int run_fit(const FitArgs& a) {
-  const auto t_start = Clock::now();
-  auto progress = [&](const std::string& line) {
-    if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
-  };
+void check_args(const FitArgs& a) {
   if (a.model_level < 0 || a.model_level > 3)
     throw Error("--model-level " + std::to_string(a.model_level) + ": give 0-3");
   if (a.translation && a.no_translation)
@@ -82,25 +78,35 @@ int run_fit(const FitArgs& a) {
   std::error_code ec;
   fs::create_directories(a.out, ec);
   if (ec) throw file_error(a.out, "cannot create output folder: " + ec.message());
+}
 
-  const PhotoOptions po = a.photo.options();
-  progress("landmarks of " + a.photo_file);
-  const Image photo_img = load_photo(a.photo_file);
-  const PhotoFace photo_face = detect_face(photo_img, a.photo_file, po);
+// The photograph and the neutral one (when given) with their dlib landmarks.
+struct FitPhotos {
+  Image photo_img;
+  PhotoFace photo_face;
   std::optional<Image> neutral_img;
   std::optional<PhotoFace> neutral_face;
+};
+
+FitPhotos read_photos(const FitArgs& a, const Progress& progress) {
+  const PhotoOptions po = a.photo.options();
+  progress("landmarks of " + a.photo_file);
+  FitPhotos p{load_photo(a.photo_file), {}, {}, {}};
+  p.photo_face = detect_face(p.photo_img, a.photo_file, po);
   if (!a.neutral.empty()) {
     progress("landmarks of the neutral photograph " + a.neutral);
-    neutral_img = load_photo(a.neutral);
-    neutral_face = detect_face(*neutral_img, a.neutral, po);
+    p.neutral_img = load_photo(a.neutral);
+    p.neutral_face = detect_face(*p.neutral_img, a.neutral, po);
   }
+  return p;
+}
 
-  progress("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
-  auto tissue = std::make_shared<const Tissue>(a.face.build());
-  const RigSpec spec = load_rig_spec(a.rig.empty() ? default_rig_path() : a.rig);
-  const Rig rig = build_rig(*tissue, spec);
-  const std::vector<int> muscles = resolve_muscles(rig, a.muscles);
-  std::shared_ptr<const Tissue> model_tissue = tissue;
+// The linear response model of the fitted muscles, on the tissue of --model-level (built again
+// when it differs from the face's).
+ResponseModel response_model(const FitArgs& a, std::shared_ptr<const Tissue> tissue,
+                             const RigSpec& spec, const Rig& rig, const std::vector<int>& muscles,
+                             const Progress& progress) {
+  std::shared_ptr<const Tissue> model_tissue = std::move(tissue);
   Rig model_rig = rig;
   if (a.model_level != a.face.subdivide) {
     progress("building the response model's tissue (level " + std::to_string(a.model_level) + ")");
@@ -117,29 +123,37 @@ int run_fit(const FitArgs& a) {
   }
   progress("response model: " + std::to_string(muscles.size()) +
            " muscles, two static solves each (activation 0.5 from rest, then 1)");
-  const ResponseModel model = build_response_model(model_tissue, model_rig, model_muscles,
-                                                   fit_dynamics(), progress, a.workers);
+  ResponseModel model = build_response_model(model_tissue, model_rig, model_muscles, fit_dynamics(),
+                                             progress, a.workers);
   progress("response model built in " + fixed(model.build_s, 1) + " s");
+  return model;
+}
 
+FitTarget fit_target(const FitArgs& a, const FitPhotos& p) {
   FitTarget target;
-  target.expression = mouth_shape(photo_face, a.photo.eye_distance_mm);
-  if (neutral_face) target.neutral = mouth_shape(*neutral_face, a.photo.eye_distance_mm);
-  target.free_translation = neutral_face ? a.translation : !a.no_translation;
+  target.expression = mouth_shape(p.photo_face, a.photo.eye_distance_mm);
+  if (p.neutral_face) target.neutral = mouth_shape(*p.neutral_face, a.photo.eye_distance_mm);
+  target.free_translation = p.neutral_face ? a.translation : !a.no_translation;
+  return target;
+}
+
+FitOptions fit_options(const FitArgs& a, const std::vector<int>& muscles, double elapsed_s,
+                       const Progress& progress) {
   FitOptions fo;
   fo.muscles = muscles;
   fo.regularisation = a.regularisation;
   fo.max_solves = a.max_solves;
-  fo.time_limit_s = std::max(0.0, a.time_limit_s - seconds_since(t_start));
+  fo.time_limit_s = std::max(0.0, a.time_limit_s - elapsed_s);
   fo.fd_jacobian = a.fd_jacobian;
   fo.workers = a.workers;
   fo.progress = progress;
-  progress("fitting " + std::to_string(muscles.size()) + " activations in [0, 1]" +
-           (target.neutral ? " to the change from the neutral photograph"
-                           : " to the photograph's mouth against the simulated face's neutral") +
-           (target.free_translation ? ", with a free translation of the mouth" : ""));
-  const FitResult fit = fit_activations(tissue, rig, model, target, fo);
+  return fo;
+}
 
-  // The expression file (expression.hpp format): the fitted activations held from t = 0.5 s.
+// The expression file (expression.hpp format): the fitted activations held from t = 0.5 s.
+// Returns its path.
+std::string write_expression(const FitArgs& a, const Rig& rig, const std::vector<int>& muscles,
+                             const FitResult& fit) {
   const std::string name =
       a.name.empty() ? fs::path(a.photo_file).stem().string() + "_fit" : a.name;
   Json acts = Json::object();
@@ -155,8 +169,11 @@ int run_fit(const FitArgs& a) {
                      {"activations", acts}};
   const std::string expr_path = (fs::path(a.out) / (name + ".json")).string();
   write_text(expr_path, expr.dump(2) + "\n");
+  return expr_path;
+}
 
-  const double mm = tissue->face.mediapipe_topology ? eye_distance_mm(*tissue) : 0;
+// residuals.csv; returns the residuals for fit.json. `mm`: millimetres per eye distance.
+Json write_residuals(const FitArgs& a, const FitResult& fit, double mm) {
   std::string csv = "point,dlib,mediapipe,residual_ed,residual_mm,target_x,target_y,fit_x,fit_y\n";
   Json res = Json::array();
   for (int i = 0; i < kMouthPoints; ++i) {
@@ -171,73 +188,91 @@ int run_fit(const FitArgs& a) {
                    {"residual_mm", fit.residual[i] * mm}});
   }
   write_text((fs::path(a.out) / "residuals.csv").string(), csv);
+  return res;
+}
 
-  // The picture: photograph (dlib points, green) next to the fitted simulation (its points
-  // blue, the target in the simulated frame green).
+// The picture: photograph (dlib points, green) next to the fitted simulation (its points blue,
+// the target in the simulated frame green).
+void write_picture(const FitArgs& a, const Tissue& tissue, const FitPhotos& photos,
+                   const FitTarget& target, const FitResult& fit) {
   const MouthShape photo_shape = target.expression;
   MouthPoints shifted_target = fit.target;
   for (Vec2& p : shifted_target) p -= fit.translation;
   const MouthCrop crop =
       mouth_crop({photo_shape.points, fit.simulated.points, shifted_target}, a.px_per_unit);
-  Image pc = mouth_crop_image(photo_img, photo_shape, crop);
+  Image pc = mouth_crop_image(photos.photo_img, photo_shape, crop);
   draw_mouth(pc, photo_shape.points, crop, {40, 200, 60, 255});
-  Image sc = mouth_crop_image(render_frontal(*tissue, fit.pose), fit.simulated, crop);
+  Image sc = mouth_crop_image(render_frontal(tissue, fit.pose), fit.simulated, crop);
   draw_mouth(sc, shifted_target, crop, {40, 200, 60, 255}, 2);
   draw_mouth(sc, fit.simulated.points, crop, {40, 90, 220, 255});
   std::vector<std::pair<std::string, Image>> panels;
-  if (neutral_face) {
+  if (photos.neutral_face) {
     const MouthShape ns = *target.neutral;
-    Image nc = mouth_crop_image(*neutral_img, ns, crop);
+    Image nc = mouth_crop_image(*photos.neutral_img, ns, crop);
     draw_mouth(nc, ns.points, crop, {40, 200, 60, 255});
     panels.push_back({"neutral photo", nc});
   }
   panels.push_back({"photo", pc});
   panels.push_back({"SABiom fit", sc});
-  const Image picture = side_by_side(panels);
-  write_png((fs::path(a.out) / "fit.png").string(), picture);
+  write_png((fs::path(a.out) / "fit.png").string(), side_by_side(panels));
+}
 
+// What fit.json holds beside the fit's own figures.
+struct FitReport {
+  const FitArgs& a;
+  const Tissue& tissue;
+  const Rig& rig;
+  const std::vector<int>& muscles;
+  const ResponseModel& model;
+  const FitTarget& target;
+  double mm;  // millimetres per eye distance
+};
+
+Json fit_json(const FitReport& r, const FitResult& fit, const Json& residuals,
+              const std::string& expr_path, double total_s) {
+  const FitArgs& a = r.a;
   Json fitted = Json::object(), model_only = Json::object(), errors = Json::object();
-  for (int k : muscles) {
-    fitted[rig.muscles[k].name] = fit.activation[k];
-    model_only[rig.muscles[k].name] = fit.model_activation[k];
+  for (int k : r.muscles) {
+    fitted[r.rig.muscles[k].name] = fit.activation[k];
+    model_only[r.rig.muscles[k].name] = fit.model_activation[k];
     const double se = fit.standard_error[k];
-    errors[rig.muscles[k].name] = std::isfinite(se) ? Json(se) : Json(nullptr);
+    errors[r.rig.muscles[k].name] = std::isfinite(se) ? Json(se) : Json(nullptr);
   }
-  const Json summary = {
-      {"photo", a.photo_file},
-      {"neutral", a.neutral.empty() ? Json(nullptr) : Json(a.neutral)},
-      {"reference", a.neutral.empty() ? "the simulated face's rest (no neutral photograph)"
-                                      : "the neutral photograph"},
-      {"subdivision_level", tissue->face.subdivision_level},
-      {"model_level", model.subdivision_level},
-      {"regularisation", a.regularisation},
-      {"free_translation", target.free_translation},
-      {"translation_ed", {fit.translation.x(), fit.translation.y()}},
-      {"activations", fitted},
-      {"model_activations", model_only},
-      {"standard_errors", errors},
-      {"sigma_ed", std::isfinite(fit.sigma) ? Json(fit.sigma) : Json(nullptr)},
-      {"rms_ed", fit.rms},
-      {"rms_mm", fit.rms * mm},
-      {"model_rms_ed", fit.model_rms},
-      {"residuals", res},
-      {"full_solves", fit.solves},
-      {"accepted_solves", fit.accepted},
-      {"jacobian_solves", fit.jacobian_solves},
-      {"newton_iterations", fit.newton_iterations},
-      {"converged", fit.converged},
-      {"stopped", fit.stop},
-      {"solver_worst_residual_n", fit.worst_residual_n},
-      {"activations_from",
-       fit.solves > 0 ? "the last full static solve" : "the response model alone"},
-      {"seconds",
-       {{"response_model", model.build_s},
-        {"fit", fit.fit_s},
-        {"refinement", fit.refine_s},
-        {"total", seconds_since(t_start)}}},
-      {"expression_file", expr_path}};
-  write_text((fs::path(a.out) / "fit.json").string(), summary.dump(2) + "\n");
+  return {{"photo", a.photo_file},
+          {"neutral", a.neutral.empty() ? Json(nullptr) : Json(a.neutral)},
+          {"reference", a.neutral.empty() ? "the simulated face's rest (no neutral photograph)"
+                                          : "the neutral photograph"},
+          {"subdivision_level", r.tissue.face.subdivision_level},
+          {"model_level", r.model.subdivision_level},
+          {"regularisation", a.regularisation},
+          {"free_translation", r.target.free_translation},
+          {"translation_ed", {fit.translation.x(), fit.translation.y()}},
+          {"activations", fitted},
+          {"model_activations", model_only},
+          {"standard_errors", errors},
+          {"sigma_ed", std::isfinite(fit.sigma) ? Json(fit.sigma) : Json(nullptr)},
+          {"rms_ed", fit.rms},
+          {"rms_mm", fit.rms * r.mm},
+          {"model_rms_ed", fit.model_rms},
+          {"residuals", residuals},
+          {"full_solves", fit.solves},
+          {"accepted_solves", fit.accepted},
+          {"jacobian_solves", fit.jacobian_solves},
+          {"newton_iterations", fit.newton_iterations},
+          {"converged", fit.converged},
+          {"stopped", fit.stop},
+          {"solver_worst_residual_n", fit.worst_residual_n},
+          {"activations_from",
+           fit.solves > 0 ? "the last full static solve" : "the response model alone"},
+          {"seconds",
+           {{"response_model", r.model.build_s},
+            {"fit", fit.fit_s},
+            {"refinement", fit.refine_s},
+            {"total", total_s}}},
+          {"expression_file", expr_path}};
+}
 
+void print_fit(const Rig& rig, const std::vector<int>& muscles, const FitResult& fit, double mm) {
   std::printf(
       "fitted activations (%s; rms misfit %.4f ed = %.2f mm; %d full solves + %d for the "
       "Jacobian; %s: %s):\n",
@@ -256,6 +291,38 @@ int run_fit(const FitArgs& a) {
       "  (standard errors from the final Jacobian and the residual's %.4f ed per coordinate, "
       "> 1: not determined by the points; muscles below 0.005 not listed)\n",
       fit.sigma);
+}
+
+int run_fit(const FitArgs& a) {
+  const auto t_start = Clock::now();
+  const Progress progress = [&](const std::string& line) {
+    if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
+  };
+  check_args(a);
+  const FitPhotos photos = read_photos(a, progress);
+  progress("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
+  auto tissue = std::make_shared<const Tissue>(a.face.build());
+  const RigSpec spec = load_rig_spec(a.rig.empty() ? default_rig_path() : a.rig);
+  const Rig rig = build_rig(*tissue, spec);
+  const std::vector<int> muscles = resolve_muscles(rig, a.muscles);
+  const ResponseModel model = response_model(a, tissue, spec, rig, muscles, progress);
+
+  const FitTarget target = fit_target(a, photos);
+  const FitOptions fo = fit_options(a, muscles, seconds_since(t_start), progress);
+  progress("fitting " + std::to_string(muscles.size()) + " activations in [0, 1]" +
+           (target.neutral ? " to the change from the neutral photograph"
+                           : " to the photograph's mouth against the simulated face's neutral") +
+           (target.free_translation ? ", with a free translation of the mouth" : ""));
+  const FitResult fit = fit_activations(tissue, rig, model, target, fo);
+
+  const std::string expr_path = write_expression(a, rig, muscles, fit);
+  const double mm = tissue->face.mediapipe_topology ? eye_distance_mm(*tissue) : 0;
+  const Json residuals = write_residuals(a, fit, mm);
+  write_picture(a, *tissue, photos, target, fit);
+  const FitReport report{a, *tissue, rig, muscles, model, target, mm};
+  write_text((fs::path(a.out) / "fit.json").string(),
+             fit_json(report, fit, residuals, expr_path, seconds_since(t_start)).dump(2) + "\n");
+  print_fit(rig, muscles, fit, mm);
   std::printf("wrote %s, residuals.csv, fit.json and fit.png to %s in %.1f s\n",
               fs::path(expr_path).filename().c_str(), a.out.c_str(), seconds_since(t_start));
   return 0;
