@@ -69,11 +69,12 @@ Vec3 parse_point_mm(const std::string& text, const std::string& option) {
   return p * 1e-3;
 }
 
-int run_render(const RenderArgs& a) {
-  auto progress = [&](const std::string& line) {
-    if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
-  };
-  // Everything that can be checked before the tissue is built.
+void render_progress(const RenderArgs& a, const std::string& line) {
+  if (!a.quiet) std::cerr << "sabiom: " << line << std::endl;
+}
+
+// The picture's options from the flags (the camera aside).
+RenderOptions render_options(const RenderArgs& a) {
   RenderOptions ro;
   std::tie(ro.width, ro.height) = parse_size(a.size);
   ro.view = parse_view(a.view);
@@ -89,6 +90,46 @@ int run_render(const RenderArgs& a) {
       throw Error("--fov " + std::to_string(a.fov_deg) + ": give (0, 170) degrees");
     ro.fov_y_deg = a.fov_deg;
   }
+  return ro;
+}
+
+// The static equilibrium of the apex activations `act`, from rest `state` (updated).
+void solve_apex(const RenderArgs& a, std::shared_ptr<const Model> model, const Rig& rig,
+                const std::string& name, double t_apex, const std::vector<double>& act,
+                const std::vector<double>& scales, State& state) {
+  Simulator sim(model);
+  const Controls c = make_controls(rig, act, scales);
+  const int inc = a.increments > 0 ? a.increments : static_increments(rig, c, state);
+  std::ostringstream s;
+  s << "static equilibrium of '" << name << "' at t = " << t_apex << " s ("
+    << model->tissue().num_nodes() << " nodes, " << inc << " load increments)";
+  render_progress(a, s.str());
+  const auto t0 = Clock::now();
+  const StepStats st = solve_static_ramped(sim, state, c, inc);
+  const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
+  std::ostringstream r;
+  r << "solved in " << secs << " s, residual " << st.residual_n << " N";
+  if (!st.converged)
+    r << " (" << (st.residual_n > 1e-2 ? "warning" : "note") << ": short of the tolerance "
+      << a.tolerance_n << " N)";
+  render_progress(a, r.str());
+}
+
+// --eye and --target: the view's camera moved to them.
+Camera custom_camera(const RenderArgs& a, const Tissue& tissue, const RenderOptions& ro,
+                     const Vec3& eye, const Vec3& target) {
+  Camera c = view_camera(tissue, ro.view, static_cast<double>(ro.width) / ro.height, ro.fov_y_deg);
+  if (!a.eye.empty()) c.eye = eye;
+  if (!a.target.empty()) c.target = target;
+  if ((c.eye - c.target).norm() < 1e-6) throw Error("--eye and --target coincide");
+  c.near_m = std::min(0.01, 0.5 * (c.eye - c.target).norm());
+  c.far_m = (c.eye - c.target).norm() + 1.0;
+  return c;
+}
+
+int run_render(const RenderArgs& a) {
+  // Everything that can be checked before the tissue is built.
+  RenderOptions ro = render_options(a);
   const Vec3 eye = a.eye.empty() ? Vec3::Zero() : parse_point_mm(a.eye, "--eye");
   const Vec3 target = a.target.empty() ? Vec3::Zero() : parse_point_mm(a.target, "--target");
   if (a.out.size() < 4 || a.out.substr(a.out.size() - 4) != ".png")
@@ -97,7 +138,7 @@ int run_render(const RenderArgs& a) {
   const Expression expr = a.pose.load(a.pose.activate.empty() ? "neutral" : "activate");
   const Impairment imp = a.pose.impairment();
 
-  progress("building the tissue (level " + std::to_string(a.face.subdivide) + ")");
+  render_progress(a, "building the tissue (level " + std::to_string(a.face.subdivide) + ")");
   auto tissue = std::make_shared<Tissue>(a.face.build());
   const Rig rig = build_rig(*tissue, load_rig_spec(a.rig.empty() ? default_rig_path() : a.rig));
   const Timeline timeline = a.pose.timeline(rig, expr);
@@ -112,37 +153,12 @@ int run_render(const RenderArgs& a) {
   const Eigen::VectorXd rest = state.x;
   bool moved = false;
   for (double e : effective) moved = moved || e > 0;
-  if (posed && moved) {
-    Simulator sim(model);
-    const Controls c = make_controls(rig, act, scales);
-    const int inc = a.increments > 0 ? a.increments : static_increments(rig, c, state);
-    std::ostringstream s;
-    s << "static equilibrium of '" << expr.name << "' at t = " << t_apex << " s ("
-      << tissue->num_nodes() << " nodes, " << inc << " load increments)";
-    progress(s.str());
-    const auto t0 = Clock::now();
-    const StepStats st = solve_static_ramped(sim, state, c, inc);
-    const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
-    std::ostringstream r;
-    r << "solved in " << secs << " s, residual " << st.residual_n << " N";
-    if (!st.converged)
-      r << " (" << (st.residual_n > 1e-2 ? "warning" : "note") << ": short of the tolerance "
-        << a.tolerance_n << " N)";
-    progress(r.str());
-  }
+  if (posed && moved) solve_apex(a, model, rig, expr.name, t_apex, act, scales, state);
 
-  if (!a.eye.empty() || !a.target.empty()) {
-    Camera c =
-        view_camera(*tissue, ro.view, static_cast<double>(ro.width) / ro.height, ro.fov_y_deg);
-    if (!a.eye.empty()) c.eye = eye;
-    if (!a.target.empty()) c.target = target;
-    if ((c.eye - c.target).norm() < 1e-6) throw Error("--eye and --target coincide");
-    c.near_m = std::min(0.01, 0.5 * (c.eye - c.target).norm());
-    c.far_m = (c.eye - c.target).norm() + 1.0;
-    ro.camera = c;
-  }
-  progress("rendering " + (ro.camera ? std::string("custom") : std::string(to_string(ro.view))) +
-           " view " + a.size);
+  if (!a.eye.empty() || !a.target.empty()) ro.camera = custom_camera(a, *tissue, ro, eye, target);
+  render_progress(a, "rendering " +
+                         (ro.camera ? std::string("custom") : std::string(to_string(ro.view))) +
+                         " view " + a.size);
   Image img;
   if (a.compare) {
     const std::vector<double> zero(rig.muscles.size(), 0.0);
