@@ -70,170 +70,247 @@ class RandomTrack {
 
 Vec3 node(const Eigen::VectorXd& x, int i) { return x.segment<3>(3 * i); }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+struct SoakOptions {
   double minutes = 10;
   unsigned seed = 1;
   int level = 1;
   double max_activation = 1;
+};
+
+// False (after the usage line) on a bad command line.
+bool parse_args(int argc, char** argv, SoakOptions& o) {
+  const char* usage =
+      "usage: sabiom_soak [--minutes M] [--seed S] [--level L] [--max-activation A]\n";
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string opt = argv[a];
     if (opt == "--minutes") {
-      minutes = std::atof(argv[a + 1]);
+      o.minutes = std::atof(argv[a + 1]);
     } else if (opt == "--seed") {
-      seed = static_cast<unsigned>(std::strtoul(argv[a + 1], nullptr, 10));
+      o.seed = static_cast<unsigned>(std::strtoul(argv[a + 1], nullptr, 10));
     } else if (opt == "--level") {
-      level = std::atoi(argv[a + 1]);
+      o.level = std::atoi(argv[a + 1]);
     } else if (opt == "--max-activation") {
-      max_activation = std::atof(argv[a + 1]);
+      o.max_activation = std::atof(argv[a + 1]);
     } else {
-      std::fprintf(
-          stderr, "usage: sabiom_soak [--minutes M] [--seed S] [--level L] [--max-activation A]\n");
-      return 2;
+      std::fprintf(stderr, "%s", usage);
+      return false;
     }
   }
-  if ((argc - 1) % 2 != 0 || !(minutes > 0) || level < 0 ||
-      !(max_activation > 0 && max_activation <= 1)) {
-    std::fprintf(stderr,
-                 "usage: sabiom_soak [--minutes M] [--seed S] [--level L] [--max-activation A]\n");
-    return 2;
+  if ((argc - 1) % 2 != 0 || !(o.minutes > 0) || o.level < 0 ||
+      !(o.max_activation > 0 && o.max_activation <= 1)) {
+    std::fprintf(stderr, "%s", usage);
+    return false;
+  }
+  return true;
+}
+
+// What the checks found and the solver's figures; window_*: since the last progress line.
+struct SoakStats {
+  long steps = 0, nonconverged = 0, lip_crossings = 0, below_bone = 0, blowups = 0;
+  double lowest_gap = std::numeric_limits<double>::infinity();
+  double lowest_height = std::numeric_limits<double>::infinity();
+  double max_residual = 0, max_displacement = 0, window_residual = 0;
+  long window_unconverged = 0, redos = 0, window_redos = 0;
+  int max_iterations = 0;
+  double rss_first_minute = 0;
+};
+
+// One soak: the default face and rig stepped under random tracks until the time is up.
+class Soak {
+ public:
+  explicit Soak(const SoakOptions& o)
+      : o_(o),
+        tissue_(
+            std::make_shared<const Tissue>(build_tissue(load_default_face(), tissue_options()))),
+        rig_(default_rig(*tissue_)),
+        model_(rig_.model(tissue_, options_)),
+        state_(rest_state(*model_)),
+        names_(rig_.names()),
+        rng_(o.seed),
+        act_(names_.size()) {
+    fresh_simulator();
+    for (std::size_t k = 0; k < names_.size(); ++k) tracks_.emplace_back(rng_, o.max_activation);
   }
 
-  try {
-    TissueOptions to;
-    to.subdivision_level = level;
-    const auto tissue = std::make_shared<const Tissue>(build_tissue(load_default_face(), to));
-    const Rig rig = default_rig(*tissue);
-    const DynamicsOptions options;  // the default solver: backward Euler, 1/60 s
-    const auto model = rig.model(tissue, options);
-    // A fresh simulator after a blow-up: nothing of the failed steps is carried over.
-    auto sim = std::make_unique<Simulator>(model);
-    sim->prepare();
-    State state = rest_state(*model);
-    const std::vector<std::string> names = rig.names();
-    std::mt19937 rng(seed);
-    std::vector<RandomTrack> tracks;
-    for (std::size_t k = 0; k < names.size(); ++k) tracks.emplace_back(rng, max_activation);
+  // The exit status: 1 when a check failed.
+  int run() {
     std::printf(
         "soak: level %d, %d nodes, %zu channels, seed %u, %.1f min, dt %.4g s, activations up to "
         "%.2f\n",
-        level, model->num_nodes(), names.size(), seed, minutes, options.time_step_s,
-        max_activation);
-
-    const double dt = options.time_step_s;
-    const auto start = Clock::now();
-    const auto wall = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
-    double next_report = 30, rss_first_minute = 0;
-    long steps = 0, nonconverged = 0, lip_crossings = 0, below_bone = 0, blowups = 0;
-    double lowest_gap = std::numeric_limits<double>::infinity();
-    double lowest_height = std::numeric_limits<double>::infinity();
-    double max_residual = 0, max_displacement = 0, window_residual = 0;
-    long window_unconverged = 0, redos = 0, window_redos = 0;
-    int max_iterations = 0;
-    std::vector<double> act(names.size());
-    bool failed = false;
-    while (wall() < minutes * 60) {
-      const double t = static_cast<double>(steps) * dt;
-      for (std::size_t k = 0; k < names.size(); ++k) act[k] = tracks[k].at(t);
-      StepStats st;
-      try {
-        st = sim->step(state, make_controls(rig, act));
-      } catch (const SimulationError& e) {
-        // Counted, reported with the activations of the moment, and the soak goes on from rest.
-        ++blowups;
-        std::string held;
-        for (std::size_t k = 0; k < names.size(); ++k) {
-          if (act[k] >= 0.05) held += " " + names[k] + "=" + std::to_string(act[k]).substr(0, 4);
-        }
-        std::printf("FAIL blow-up %ld at step %ld (t = %.3f s): %s\n  activations >= 0.05:%s\n",
-                    blowups, steps, t, e.what(), held.c_str());
-        std::fflush(stdout);
-        failed = true;
-        state = rest_state(*model);
-        sim = std::make_unique<Simulator>(model);
-        sim->prepare();
-        ++steps;
-        continue;
-      }
-      ++steps;
-      if (!st.converged) {
-        ++nonconverged;
-        ++window_unconverged;
-      }
-      if (st.tangent_redo) {
-        ++redos;
-        ++window_redos;
-      }
-      max_iterations = std::max(max_iterations, st.iterations);
-      max_residual = std::max(max_residual, st.residual_n);
-      window_residual = std::max(window_residual, st.residual_n);
-      if (!state.x.allFinite() || !state.v.allFinite()) {
-        std::printf("FAIL NaN or infinity in the state at step %ld (t = %.3f s)\n", steps, t);
-        failed = true;
-        break;
-      }
-      for (std::size_t p = 0; p < model->lip_pairs.size(); ++p) {
-        const auto [u, l] = model->lip_pairs[p];
-        const double gap = (node(state.x, u) - node(state.x, l)).dot(model->lip_normal[p]);
-        lowest_gap = std::min(lowest_gap, gap);
-        if (gap < -1e-9) ++lip_crossings;
-      }
-      for (int i = 0; i < model->num_nodes(); ++i) {
-        max_displacement = std::max(max_displacement, (node(state.x, i) - tissue->rest[i]).norm());
-        if (!model->has_skull[i]) continue;
-        const double h = height_above_bone(*model, state.x, i);
-        lowest_height = std::min(lowest_height, h);
-        if (h < -1e-9) ++below_bone;
-      }
+        o_.level, model_->num_nodes(), names_.size(), o_.seed, o_.minutes, options_.time_step_s,
+        o_.max_activation);
+    start_ = Clock::now();
+    double next_report = 30;
+    while (wall() < o_.minutes * 60) {
+      const Outcome r = step();
+      if (r == Outcome::NotFinite) break;
+      if (r == Outcome::BlowUp) continue;
       const double w = wall();
-      if (rss_first_minute == 0 && w >= 60) rss_first_minute = peak_rss_mb();
+      if (s_.rss_first_minute == 0 && w >= 60) s_.rss_first_minute = peak_rss_mb();
       if (w >= next_report) {
-        std::printf(
-            "%5.0f s wall: %ld steps, %.1f s simulated, %.1f ms/step, lowest lip gap %.3g mm, "
-            "lowest height above bone %.3g mm, since the last line %ld unconverged steps and "
-            "largest residual %.3g N, %ld steps redone with the tangent matrix, largest contact "
-            "set "
-            "%lld, peak RSS %.1f MB\n",
-            w, steps, static_cast<double>(steps) * dt, 1e3 * w / static_cast<double>(steps),
-            1e3 * lowest_gap, 1e3 * lowest_height, window_unconverged, window_residual,
-            window_redos, static_cast<long long>(sim->profile().largest_contact_set),
-            peak_rss_mb());
-        window_unconverged = 0;
-        window_redos = 0;
-        window_residual = 0;
-        std::fflush(stdout);
+        report(w);
         next_report += 30;
       }
     }
+    return summary() ? 0 : 1;
+  }
+
+ private:
+  TissueOptions tissue_options() const {
+    TissueOptions to;
+    to.subdivision_level = o_.level;
+    return to;
+  }
+  // A fresh simulator after a blow-up: nothing of the failed steps is carried over.
+  void fresh_simulator() {
+    sim_ = std::make_unique<Simulator>(model_);
+    sim_->prepare();
+  }
+  double wall() const { return std::chrono::duration<double>(Clock::now() - start_).count(); }
+
+  enum class Outcome { Stepped, BlowUp, NotFinite };
+  // One step and its checks; the soak stops on a state no longer finite.
+  Outcome step() {
+    const double dt = options_.time_step_s;
+    const double t = static_cast<double>(s_.steps) * dt;
+    for (std::size_t k = 0; k < names_.size(); ++k) act_[k] = tracks_[k].at(t);
+    StepStats st;
+    try {
+      st = sim_->step(state_, make_controls(rig_, act_));
+    } catch (const SimulationError& e) {
+      blowup(e, t);
+      return Outcome::BlowUp;
+    }
+    ++s_.steps;
+    note(st);
+    if (!state_.x.allFinite() || !state_.v.allFinite()) {
+      std::printf("FAIL NaN or infinity in the state at step %ld (t = %.3f s)\n", s_.steps, t);
+      failed_ = true;
+      return Outcome::NotFinite;
+    }
+    check_contacts();
+    return Outcome::Stepped;
+  }
+  // Counted, reported with the activations of the moment, and the soak goes on from rest.
+  void blowup(const SimulationError& e, double t) {
+    ++s_.blowups;
+    std::string held;
+    for (std::size_t k = 0; k < names_.size(); ++k) {
+      if (act_[k] >= 0.05) held += " " + names_[k] + "=" + std::to_string(act_[k]).substr(0, 4);
+    }
+    std::printf("FAIL blow-up %ld at step %ld (t = %.3f s): %s\n  activations >= 0.05:%s\n",
+                s_.blowups, s_.steps, t, e.what(), held.c_str());
+    std::fflush(stdout);
+    failed_ = true;
+    state_ = rest_state(*model_);
+    fresh_simulator();
+    ++s_.steps;
+  }
+  void note(const StepStats& st) {
+    if (!st.converged) {
+      ++s_.nonconverged;
+      ++s_.window_unconverged;
+    }
+    if (st.tangent_redo) {
+      ++s_.redos;
+      ++s_.window_redos;
+    }
+    s_.max_iterations = std::max(s_.max_iterations, st.iterations);
+    s_.max_residual = std::max(s_.max_residual, st.residual_n);
+    s_.window_residual = std::max(s_.window_residual, st.residual_n);
+  }
+  // The lip seam (no crossing) and the bone (no node beneath it).
+  void check_contacts() {
+    const Model& m = *model_;
+    for (std::size_t p = 0; p < m.lip_pairs.size(); ++p) {
+      const auto [u, l] = m.lip_pairs[p];
+      const double gap = (node(state_.x, u) - node(state_.x, l)).dot(m.lip_normal[p]);
+      s_.lowest_gap = std::min(s_.lowest_gap, gap);
+      if (gap < -1e-9) ++s_.lip_crossings;
+    }
+    for (int i = 0; i < m.num_nodes(); ++i) {
+      s_.max_displacement =
+          std::max(s_.max_displacement, (node(state_.x, i) - tissue_->rest[i]).norm());
+      if (!m.has_skull[i]) continue;
+      const double h = height_above_bone(m, state_.x, i);
+      s_.lowest_height = std::min(s_.lowest_height, h);
+      if (h < -1e-9) ++s_.below_bone;
+    }
+  }
+  void report(double w) {
+    const double dt = options_.time_step_s;
+    std::printf(
+        "%5.0f s wall: %ld steps, %.1f s simulated, %.1f ms/step, lowest lip gap %.3g mm, "
+        "lowest height above bone %.3g mm, since the last line %ld unconverged steps and "
+        "largest residual %.3g N, %ld steps redone with the tangent matrix, largest contact "
+        "set "
+        "%lld, peak RSS %.1f MB\n",
+        w, s_.steps, static_cast<double>(s_.steps) * dt, 1e3 * w / static_cast<double>(s_.steps),
+        1e3 * s_.lowest_gap, 1e3 * s_.lowest_height, s_.window_unconverged, s_.window_residual,
+        s_.window_redos, static_cast<long long>(sim_->profile().largest_contact_set),
+        peak_rss_mb());
+    s_.window_unconverged = 0;
+    s_.window_redos = 0;
+    s_.window_residual = 0;
+    std::fflush(stdout);
+  }
+  // The closing lines; false when a check failed.
+  bool summary() {
+    const double dt = options_.time_step_s;
     const double rss_end = peak_rss_mb();
     int fast = 0, slow = 0;
-    for (const RandomTrack& tr : tracks) {
+    for (const RandomTrack& tr : tracks_) {
       fast += tr.fast;
       slow += tr.slow;
     }
     std::printf("soak: %ld steps (%.1f s simulated) in %.1f s wall, %.2f ms/step, %ld blow-ups\n",
-                steps, static_cast<double>(steps) * dt, wall(), 1e3 * wall() / std::max(1L, steps),
-                blowups);
-    std::printf("soak: %d fast and %d slow ramps over %zu channels\n", fast, slow, names.size());
+                s_.steps, static_cast<double>(s_.steps) * dt, wall(),
+                1e3 * wall() / std::max(1L, s_.steps), s_.blowups);
+    std::printf("soak: %d fast and %d slow ramps over %zu channels\n", fast, slow, names_.size());
     std::printf(
         "soak: Newton iterations per step at most %d, %ld steps not converged, %ld redone with "
         "the tangent matrix, largest residual %.3g N, largest displacement %.2f mm\n",
-        max_iterations, nonconverged, redos, max_residual, 1e3 * max_displacement);
+        s_.max_iterations, s_.nonconverged, s_.redos, s_.max_residual, 1e3 * s_.max_displacement);
     std::printf("soak: %lld contact vectors dropped to keep the contact cache within %.0f MB\n",
-                static_cast<long long>(sim->profile().contact_vectors_dropped),
-                options.contact_cache_bytes / (1024.0 * 1024.0));
+                static_cast<long long>(sim_->profile().contact_vectors_dropped),
+                options_.contact_cache_bytes / (1024.0 * 1024.0));
     std::printf(
         "soak: lowest lip seam gap %.4g mm (%ld crossings), lowest height above bone "
         "%.4g mm (%ld nodes beneath)\n",
-        1e3 * lowest_gap, lip_crossings, 1e3 * lowest_height, below_bone);
-    const bool rss_ok = rss_first_minute == 0 || rss_end <= 1.05 * rss_first_minute;
+        1e3 * s_.lowest_gap, s_.lip_crossings, 1e3 * s_.lowest_height, s_.below_bone);
+    const double rss_first = s_.rss_first_minute;
+    const bool rss_ok = rss_first == 0 || rss_end <= 1.05 * rss_first;
     std::printf("soak: peak RSS %.1f MB after the first minute, %.1f MB at the end (%+.2f %%)\n",
-                rss_first_minute, rss_end,
-                rss_first_minute > 0 ? 100.0 * (rss_end / rss_first_minute - 1) : 0.0);
-    failed = failed || lip_crossings > 0 || below_bone > 0 || !rss_ok;
+                rss_first, rss_end, rss_first > 0 ? 100.0 * (rss_end / rss_first - 1) : 0.0);
+    const bool failed = failed_ || s_.lip_crossings > 0 || s_.below_bone > 0 || !rss_ok;
     std::printf("soak: %s\n", failed ? "FAIL" : "ok");
-    return failed ? 1 : 0;
+    return !failed;
+  }
+
+  const SoakOptions o_;
+  const DynamicsOptions options_;  // the default solver: backward Euler, 1/60 s
+  std::shared_ptr<const Tissue> tissue_;
+  Rig rig_;
+  std::shared_ptr<const Model> model_;
+  std::unique_ptr<Simulator> sim_;
+  State state_;
+  const std::vector<std::string> names_;
+  std::mt19937 rng_;
+  std::vector<RandomTrack> tracks_;
+  std::vector<double> act_;
+  SoakStats s_;
+  bool failed_ = false;
+  Clock::time_point start_ = Clock::now();
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  SoakOptions o;
+  if (!parse_args(argc, argv, o)) return 2;
+  try {
+    Soak soak(o);
+    return soak.run();
   } catch (const Error& e) {
     std::fprintf(stderr, "soak: %s\n", e.what());
     return 1;
