@@ -157,160 +157,164 @@ bool SimThread::update(SimSnapshot& out) const {
 }
 
 void SimThread::loop() {
-  std::shared_ptr<const Model> model;
-  std::unique_ptr<Simulator> sim;
-  State state;
-  Clock::time_point anchor_wall = Clock::now(), last_publish = Clock::now();
-  double anchor_sim = 0;
-  Clock::time_point rate_wall = Clock::now();
-  double rate_sim = 0;
-  bool was_running = false;
-  double last_speed = speed_;
-  StepStats stats;
-
-  std::unique_lock<std::mutex> lock(mutex_);
-  auto publish = [&] {
-    snap_.x = state.x;
-    snap_.time_s = state.time_s;
-    snap_.steps = state.step;
-    snap_.running = running_;
-    snap_.converged = stats.converged;
-    const double t = ramp_ ? state.time_s - ramp_t0_ : 0;
-    snap_.ramping = ramp_.has_value() && t < ramp_rise_;
-    ++snap_.version;
-    last_publish = Clock::now();
-  };
-  auto reanchor = [&] {
-    anchor_wall = Clock::now();
-    anchor_sim = state.time_s;
-  };
-  while (true) {
-    bool step = false;
-    while (!step) {
-      if (stop_) return;
-      if (rebuild_ || reset_) break;
-      if (pending_steps_ > 0) {
-        step = true;
-        break;
-      }
-      if (running_ && snap_.error.empty() && !snap_.rebuilding) {
-        if (!was_running || last_speed != speed_) {
-          reanchor();
-          was_running = true;
-          last_speed = speed_;
-        }
-        if (speed_ <= 0) {
-          step = true;
-          break;
-        }
-        const double ahead =
-            (state.time_s - anchor_sim) / speed_ - seconds(Clock::now() - anchor_wall);
-        if (ahead <= 0) {
-          step = true;
-          break;
-        }
-        wake_.wait_for(lock, std::chrono::duration<double>(std::min(ahead, 0.1)));
-        continue;
-      }
-      was_running = false;
-      wake_.wait(lock);
-    }
+  Worker w;
+  w.last_speed = speed_;
+  Lock lock(mutex_);
+  while (wait_for_work(w, lock)) {
     if (rebuild_) {
-      rebuild_ = false;
-      DynamicsOptions o = base_;
-      o.integrator = integrator_;
-      o.time_step_s = dt_s_;
-      snap_.rebuilding = true;
-      ++snap_.version;
-      lock.unlock();
-      std::string failure;
-      try {
-        model = rig_.model(tissue_, o);
-        sim = std::make_unique<Simulator>(model);
-        sim->prepare();  // while "rebuilding" shows, not as a hitch in the first frame
-        if (state.x.size() == 0) state = rest_state(*model);
-      } catch (const std::exception& e) {
-        failure = e.what();
+      rebuild(w, lock);
+    } else if (reset_) {
+      restart(w);
+    } else if (w.sim) {
+      step(w, lock);
+    }
+  }
+}
+
+void SimThread::publish(Worker& w) {
+  snap_.x = w.state.x;
+  snap_.time_s = w.state.time_s;
+  snap_.steps = w.state.step;
+  snap_.running = running_;
+  snap_.converged = w.stats.converged;
+  const double t = ramp_ ? w.state.time_s - ramp_t0_ : 0;
+  snap_.ramping = ramp_.has_value() && t < ramp_rise_;
+  ++snap_.version;
+  w.last_publish = Clock::now();
+}
+
+void SimThread::reanchor(Worker& w) {
+  w.anchor_wall = Clock::now();
+  w.anchor_sim = w.state.time_s;
+}
+
+// Waits until a step is due (paced to the speed), or a rebuild or reset is asked for.
+bool SimThread::wait_for_work(Worker& w, Lock& lock) {
+  while (true) {
+    if (stop_) return false;
+    if (rebuild_ || reset_) return true;
+    if (pending_steps_ > 0) return true;
+    if (running_ && snap_.error.empty() && !snap_.rebuilding) {
+      if (!w.was_running || w.last_speed != speed_) {
+        reanchor(w);
+        w.was_running = true;
+        w.last_speed = speed_;
       }
-      lock.lock();
-      snap_.rebuilding = false;
-      snap_.integrator = o.integrator;
-      snap_.dt_s = o.time_step_s;
-      if (!failure.empty()) {
-        snap_.error = "cannot set up the simulation: " + failure;
-        running_ = false;
-      }
-      reanchor();
-      publish();
+      if (speed_ <= 0) return true;
+      const double ahead =
+          (w.state.time_s - w.anchor_sim) / speed_ - seconds(Clock::now() - w.anchor_wall);
+      if (ahead <= 0) return true;
+      wake_.wait_for(lock, std::chrono::duration<double>(std::min(ahead, 0.1)));
       continue;
     }
-    if (reset_) {
-      reset_ = false;
-      if (model) state = rest_state(*model);
-      sim_time_ = 0;
-      if (ramp_) {
-        ramp_t0_ = 0;
-        std::fill(ramp_from_.begin(), ramp_from_.end(), 0.0);
-      }
-      snap_.error.clear();
-      snap_.speed_achieved = 0;
-      rate_wall = Clock::now();
-      rate_sim = 0;
-      reanchor();
-      publish();
-      continue;
-    }
-    if (!sim) continue;
-    if (pending_steps_ > 0) --pending_steps_;
-    const double h = model->options().time_step_s;
-    const std::vector<double> act = activations_at(state.time_s + h);
-    std::vector<double> eff(act.size());
-    for (std::size_t k = 0; k < act.size(); ++k) eff[k] = act[k] * scales_[k];
-    Controls controls;
-    std::string failure;
+    w.was_running = false;
+    wake_.wait(lock);
+  }
+}
+
+void SimThread::rebuild(Worker& w, Lock& lock) {
+  rebuild_ = false;
+  DynamicsOptions o = base_;
+  o.integrator = integrator_;
+  o.time_step_s = dt_s_;
+  snap_.rebuilding = true;
+  ++snap_.version;
+  lock.unlock();
+  std::string failure;
+  try {
+    w.model = rig_.model(tissue_, o);
+    w.sim = std::make_unique<Simulator>(w.model);
+    w.sim->prepare();  // while "rebuilding" shows, not as a hitch in the first frame
+    if (w.state.x.size() == 0) w.state = rest_state(*w.model);
+  } catch (const std::exception& e) {
+    failure = e.what();
+  }
+  lock.lock();
+  snap_.rebuilding = false;
+  snap_.integrator = o.integrator;
+  snap_.dt_s = o.time_step_s;
+  if (!failure.empty()) {
+    snap_.error = "cannot set up the simulation: " + failure;
+    running_ = false;
+  }
+  reanchor(w);
+  publish(w);
+}
+
+void SimThread::restart(Worker& w) {
+  reset_ = false;
+  if (w.model) w.state = rest_state(*w.model);
+  sim_time_ = 0;
+  if (ramp_) {
+    ramp_t0_ = 0;
+    std::fill(ramp_from_.begin(), ramp_from_.end(), 0.0);
+  }
+  snap_.error.clear();
+  snap_.speed_achieved = 0;
+  w.rate_wall = Clock::now();
+  w.rate_sim = 0;
+  reanchor(w);
+  publish(w);
+}
+
+// One step, taken with the lock released so that the interface never waits for it.
+void SimThread::step(Worker& w, Lock& lock) {
+  if (pending_steps_ > 0) --pending_steps_;
+  const double h = w.model->options().time_step_s;
+  const std::vector<double> act = activations_at(w.state.time_s + h);
+  std::vector<double> eff(act.size());
+  for (std::size_t k = 0; k < act.size(); ++k) eff[k] = act[k] * scales_[k];
+  Controls controls;
+  std::string failure;
+  try {
+    controls = make_controls(rig_, act, scales_);
+  } catch (const std::exception& e) {
+    failure = e.what();
+  }
+  lock.unlock();
+  const auto t0 = Clock::now();
+  if (failure.empty()) {
     try {
-      controls = make_controls(rig_, act, scales_);
+      w.stats = w.sim->step(w.state, controls);
     } catch (const std::exception& e) {
       failure = e.what();
     }
-    lock.unlock();
-    const auto t0 = Clock::now();
-    if (failure.empty()) {
-      try {
-        stats = sim->step(state, controls);
-      } catch (const std::exception& e) {
-        failure = e.what();
-      }
-    }
-    const auto t1 = Clock::now();
-    lock.lock();
-    if (!failure.empty()) {
-      snap_.error = failure;
-      running_ = false;
-      publish();
-      continue;
-    }
-    const double ms = 1e3 * seconds(t1 - t0);
-    snap_.last_step_ms = ms;
-    snap_.step_ms = snap_.step_ms > 0 ? 0.9 * snap_.step_ms + 0.1 * ms : ms;
-    snap_.effective = eff;
-    sim_time_ = state.time_s;
-    if (ramp_ && state.time_s - ramp_t0_ >= ramp_rise_ && state.time_s - ramp_t0_ >= 0) {
-      // The ramp is done: its values become the sliders' own.
-      manual_ = activations_at(state.time_s);
-      ramp_.reset();
-    }
-    const double since = seconds(t1 - rate_wall);
-    if (since >= 1.0) {
-      snap_.speed_achieved = (state.time_s - rate_sim) / since;
-      rate_wall = t1;
-      rate_sim = state.time_s;
-    }
-    // Slower than the set speed: start pacing again from here (no catching up later).
-    if (speed_ > 0 && seconds(t1 - anchor_wall) - (state.time_s - anchor_sim) / speed_ > 0.05)
-      reanchor();
-    if (seconds(t1 - last_publish) > 0.008 || pending_steps_ == 0 || !running_) publish();
   }
+  const auto t1 = Clock::now();
+  lock.lock();
+  if (!failure.empty()) {
+    snap_.error = failure;
+    running_ = false;
+    publish(w);
+    return;
+  }
+  after_step(w, t1 - t0, t1, std::move(eff));
+}
+
+// The step's cost, the end of a finished ramp, the achieved speed and the pacing.
+void SimThread::after_step(Worker& w, Clock::duration step_time, Clock::time_point t1,
+                           std::vector<double> effective) {
+  const State& state = w.state;
+  const double ms = 1e3 * seconds(step_time);
+  snap_.last_step_ms = ms;
+  snap_.step_ms = snap_.step_ms > 0 ? 0.9 * snap_.step_ms + 0.1 * ms : ms;
+  snap_.effective = std::move(effective);
+  sim_time_ = state.time_s;
+  if (ramp_ && state.time_s - ramp_t0_ >= ramp_rise_ && state.time_s - ramp_t0_ >= 0) {
+    // The ramp is done: its values become the sliders' own.
+    manual_ = activations_at(state.time_s);
+    ramp_.reset();
+  }
+  const double since = seconds(t1 - w.rate_wall);
+  if (since >= 1.0) {
+    snap_.speed_achieved = (state.time_s - w.rate_sim) / since;
+    w.rate_wall = t1;
+    w.rate_sim = state.time_s;
+  }
+  // Slower than the set speed: start pacing again from here (no catching up later).
+  if (speed_ > 0 && seconds(t1 - w.anchor_wall) - (state.time_s - w.anchor_sim) / speed_ > 0.05)
+    reanchor(w);
+  if (seconds(t1 - w.last_publish) > 0.008 || pending_steps_ == 0 || !running_) publish(w);
 }
 
 }  // namespace sabiom::cli

@@ -76,7 +76,34 @@ class SimThread {
   [[nodiscard]] double default_dt(Integrator integrator) const;
 
  private:
+  // The simulation thread's own state: loop() and its stages alone touch it.
+  struct Worker {
+    std::shared_ptr<const Model> model;
+    std::unique_ptr<Simulator> sim;
+    State state;
+    // Pacing: the wall and simulated times it is measured from.
+    std::chrono::steady_clock::time_point anchor_wall = std::chrono::steady_clock::now();
+    double anchor_sim = 0;
+    std::chrono::steady_clock::time_point last_publish = anchor_wall;
+    // The achieved speed: measured over a second from here.
+    std::chrono::steady_clock::time_point rate_wall = anchor_wall;
+    double rate_sim = 0;
+    bool was_running = false;
+    double last_speed = 0;
+    StepStats stats;
+  };
+  using Lock = std::unique_lock<std::mutex>;
+
   void loop();
+  // The stages of loop(), each entered and left with the lock held.
+  bool wait_for_work(Worker& w, Lock& lock);  // false: stop
+  void rebuild(Worker& w, Lock& lock);
+  void restart(Worker& w);  // the reset() request: rest pose, time 0
+  void step(Worker& w, Lock& lock);
+  void after_step(Worker& w, std::chrono::steady_clock::duration step_time,
+                  std::chrono::steady_clock::time_point t1, std::vector<double> effective);
+  void publish(Worker& w);
+  static void reanchor(Worker& w);
   std::vector<double> activations_at(double t_s) const;  // under the lock
 
   std::shared_ptr<const Tissue> tissue_;
