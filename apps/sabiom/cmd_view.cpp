@@ -206,7 +206,19 @@ class Viewer {
   void close_window();
   void bind_script();
   void apply_initial_pose();
+  void start_simulation();
+  void update_frame();
+  void draw_frame();
+  void write_screenshots();
+  void report();
   void panel();
+  void readouts();
+  void simulation_panel();
+  void expressions_panel();
+  void muscles_panel();
+  void layers_panel();
+  void camera_panel();
+  void capture_panel();
   void muscle_sliders(Side side);
   void impairment_panel();
   void mouse();
@@ -214,6 +226,13 @@ class Viewer {
   void draw_face();
   void render_face(const Camera& cam);
   bool run_script();  // false when the script asked to quit
+  // A script step: Done (go on), Hold (not yet: again next frame), Yield (done; go on next
+  // frame), Quit, Fail (script_failure_ says why).
+  enum class ScriptStep { Done, Hold, Yield, Quit, Fail };
+  ScriptStep script_step(const ViewScriptStep& s, Clock::time_point now);
+  ScriptStep script_wait(const ViewScriptStep& s, Clock::time_point now);
+  void script_action(const ViewScriptStep& s);
+  void script_impairment(const ViewScriptStep& s);
   // Actions shared by the panel and the script.
   void set_slider(int k, double a);
   void set_muscles(const std::vector<int>& ks, double a);
@@ -620,12 +639,8 @@ void Viewer::impairment_panel() {
   if (changed) update_scales();
 }
 
-void Viewer::panel() {
-  ImGui::SetNextWindowPos(ImVec2(0, 0));
-  ImGui::SetNextWindowSize(ImVec2(static_cast<float>(panel_w_), static_cast<float>(fb_h_)));
-  ImGui::Begin("SABiom", nullptr,
-               ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse |
-                   ImGuiWindowFlags_NoSavedSettings);
+// The figures above the controls: the model, the frame rate, time, mouth measures, errors.
+void Viewer::readouts() {
   ImGui::Text("level %d: %d nodes, %zu springs, %zu muscles", tissue_->face.subdivision_level,
               tissue_->num_nodes(), tissue_->springs.size(), rig_.muscles.size());
   // Read-outs.
@@ -654,109 +669,142 @@ void Viewer::panel() {
     ImGui::TextWrapped("%s", status_.c_str());
     if (status_error_) ImGui::PopStyleColor();
   }
+}
+
+void Viewer::simulation_panel() {
+  if (ImGui::Button(snap_.running ? "Pause" : "Play", ImVec2(60, 0)))
+    sim_->set_running(!snap_.running);
+  ImGui::SameLine();
+  if (ImGui::Button("Step")) sim_->request_steps(1);
+  ImGui::SameLine();
+  if (ImGui::Button("Reset")) sim_->reset();
+  ImGui::SameLine();
+  if (ImGui::Button("Zero sliders"))
+    for (std::size_t k = 0; k < slider_.size(); ++k) set_slider(static_cast<int>(k), 0.0);
+  ImGui::SetNextItemWidth(160);
+  if (ImGui::SliderFloat("speed (0: max)", &speed_, 0.0f, 4.0f, "%.2fx")) sim_->set_speed(speed_);
+  ImGui::SetNextItemWidth(160);
+  if (ImGui::Combo("integrator", &integrator_index_, kIntegrators, 4))
+    set_integrator(integrator_at(integrator_index_), 0);
+  ImGui::SetNextItemWidth(160);
+  ImGui::InputFloat("step [ms]", &dt_ms_, 0, 0, "%.4f");
+  if (ImGui::IsItemDeactivatedAfterEdit() && dt_ms_ > 0)
+    set_integrator(integrator_at(integrator_index_), dt_ms_);
+  if (snap_.rebuilding) ImGui::TextDisabled("setting up the model...");
+}
+
+void Viewer::expressions_panel() {
+  for (std::size_t i = 0; i < preset_names_.size(); ++i) {
+    if (i > 0) ImGui::SameLine();
+    if (ImGui::Button(preset_names_[i].c_str())) choose_preset(preset_names_[i]);
+  }
+  ImGui::SetNextItemWidth(200);
+  ImGui::InputText("##expr", &expression_path_);
+  ImGui::SameLine();
+  if (ImGui::Button("Save")) {
+    try {
+      save_expression(expression_path_);
+    } catch (const Error& e) {
+      status(e.what(), true);
+    }
+  }
+  ImGui::SameLine();
+  if (ImGui::Button("Load")) choose_preset(expression_path_);
+}
+
+void Viewer::muscles_panel() {
+  ImGui::Checkbox("link symmetric pairs", &link_);
+  ImGui::SameLine();
+  ImGui::TextDisabled("(click a muscle in the picture)");
+  const Side sides[3] = {Side::Left, Side::Right, Side::None};
+  const char* names[3] = {"Left side (L, the subject's)", "Right side (R)", "Midline"};
+  for (int s = 0; s < 3; ++s) {
+    bool any = false;
+    for (const Muscle& mu : rig_.muscles) any = any || mu.side == sides[s];
+    if (!any) continue;
+    if (scroll_to_selected_ && selected_ >= 0 && rig_.muscles[selected_].side == sides[s])
+      ImGui::SetNextItemOpen(true);
+    if (ImGui::TreeNodeEx(names[s], s == 0 ? ImGuiTreeNodeFlags_DefaultOpen : 0)) {
+      muscle_sliders(sides[s]);
+      ImGui::TreePop();
+    }
+  }
+}
+
+void Viewer::layers_panel() {
+  ImGui::Checkbox("skin", &layers_.skin);
+  ImGui::SameLine();
+  ImGui::Checkbox("fascia", &layers_.fascia);
+  ImGui::SameLine();
+  ImGui::Checkbox("bone", &layers_.bone);
+  ImGui::SameLine();
+  ImGui::Checkbox("springs", &layers_.springs);
+  ImGui::Checkbox("muscles", &layers_.muscles);
+  ImGui::SameLine();
+  ImGui::Checkbox("heat map", &layers_.heatmap);
+  ImGui::SameLine();
+  ImGui::Checkbox("wireframe", &layers_.wireframe);
+  if (layers_.heatmap) {
+    ImGui::SetNextItemWidth(160);
+    ImGui::SliderFloat("heat max [mm]", &heat_max_mm_, 0.25f, 10.0f, "%.2f");
+  }
+}
+
+void Viewer::camera_panel() {
+  if (ImGui::Button("Frontal")) set_view(View::Frontal);
+  ImGui::SameLine();
+  if (ImGui::Button("Left")) set_view(View::Left);
+  ImGui::SameLine();
+  if (ImGui::Button("Right")) set_view(View::Right);
+  ImGui::SameLine();
+  if (ImGui::Button("Mouth")) set_view(View::Mouth);
+  ImGui::TextDisabled("drag: orbit, right/shift-drag: pan, wheel: zoom");
+}
+
+void Viewer::capture_panel() {
+  ImGui::SetNextItemWidth(200);
+  ImGui::InputText("##png", &screenshot_path_);
+  ImGui::SameLine();
+  if (ImGui::Button("Screenshot")) take_screenshot(screenshot_path_);
+  ImGui::SetNextItemWidth(200);
+  ImGui::InputText("##mp4", &movie_path_);
+  ImGui::SameLine();
+  if (!recorder_) {
+    if (ImGui::Button("Record")) start_recording(movie_path_);
+  } else if (ImGui::Button("Stop")) {
+    stop_recording();
+  }
+  if (recorder_) ImGui::Text("recording: %d frames", recorder_->frames());
+}
+
+void Viewer::panel() {
+  ImGui::SetNextWindowPos(ImVec2(0, 0));
+  ImGui::SetNextWindowSize(ImVec2(static_cast<float>(panel_w_), static_cast<float>(fb_h_)));
+  ImGui::Begin("SABiom", nullptr,
+               ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse |
+                   ImGuiWindowFlags_NoSavedSettings);
+  readouts();
   ImGui::Separator();
   // The controls scroll below the read-outs, which stay in sight.
   ImGui::BeginChild("controls");
   if (ImGui::CollapsingHeader("Simulation", ImGuiTreeNodeFlags_DefaultOpen)) {
-    if (ImGui::Button(snap_.running ? "Pause" : "Play", ImVec2(60, 0)))
-      sim_->set_running(!snap_.running);
-    ImGui::SameLine();
-    if (ImGui::Button("Step")) sim_->request_steps(1);
-    ImGui::SameLine();
-    if (ImGui::Button("Reset")) sim_->reset();
-    ImGui::SameLine();
-    if (ImGui::Button("Zero sliders"))
-      for (std::size_t k = 0; k < slider_.size(); ++k) set_slider(static_cast<int>(k), 0.0);
-    ImGui::SetNextItemWidth(160);
-    if (ImGui::SliderFloat("speed (0: max)", &speed_, 0.0f, 4.0f, "%.2fx")) sim_->set_speed(speed_);
-    ImGui::SetNextItemWidth(160);
-    if (ImGui::Combo("integrator", &integrator_index_, kIntegrators, 4))
-      set_integrator(integrator_at(integrator_index_), 0);
-    ImGui::SetNextItemWidth(160);
-    ImGui::InputFloat("step [ms]", &dt_ms_, 0, 0, "%.4f");
-    if (ImGui::IsItemDeactivatedAfterEdit() && dt_ms_ > 0)
-      set_integrator(integrator_at(integrator_index_), dt_ms_);
-    if (snap_.rebuilding) ImGui::TextDisabled("setting up the model...");
+    simulation_panel();
   }
   if (ImGui::CollapsingHeader("Expressions", ImGuiTreeNodeFlags_DefaultOpen)) {
-    for (std::size_t i = 0; i < preset_names_.size(); ++i) {
-      if (i > 0) ImGui::SameLine();
-      if (ImGui::Button(preset_names_[i].c_str())) choose_preset(preset_names_[i]);
-    }
-    ImGui::SetNextItemWidth(200);
-    ImGui::InputText("##expr", &expression_path_);
-    ImGui::SameLine();
-    if (ImGui::Button("Save")) {
-      try {
-        save_expression(expression_path_);
-      } catch (const Error& e) {
-        status(e.what(), true);
-      }
-    }
-    ImGui::SameLine();
-    if (ImGui::Button("Load")) choose_preset(expression_path_);
+    expressions_panel();
   }
   if (ImGui::CollapsingHeader("Muscles", ImGuiTreeNodeFlags_DefaultOpen)) {
-    ImGui::Checkbox("link symmetric pairs", &link_);
-    ImGui::SameLine();
-    ImGui::TextDisabled("(click a muscle in the picture)");
-    const Side sides[3] = {Side::Left, Side::Right, Side::None};
-    const char* names[3] = {"Left side (L, the subject's)", "Right side (R)", "Midline"};
-    for (int s = 0; s < 3; ++s) {
-      bool any = false;
-      for (const Muscle& mu : rig_.muscles) any = any || mu.side == sides[s];
-      if (!any) continue;
-      if (scroll_to_selected_ && selected_ >= 0 && rig_.muscles[selected_].side == sides[s])
-        ImGui::SetNextItemOpen(true);
-      if (ImGui::TreeNodeEx(names[s], s == 0 ? ImGuiTreeNodeFlags_DefaultOpen : 0)) {
-        muscle_sliders(sides[s]);
-        ImGui::TreePop();
-      }
-    }
+    muscles_panel();
   }
   if (ImGui::CollapsingHeader("Paralysis and weakness")) impairment_panel();
   if (ImGui::CollapsingHeader("Layers", ImGuiTreeNodeFlags_DefaultOpen)) {
-    ImGui::Checkbox("skin", &layers_.skin);
-    ImGui::SameLine();
-    ImGui::Checkbox("fascia", &layers_.fascia);
-    ImGui::SameLine();
-    ImGui::Checkbox("bone", &layers_.bone);
-    ImGui::SameLine();
-    ImGui::Checkbox("springs", &layers_.springs);
-    ImGui::Checkbox("muscles", &layers_.muscles);
-    ImGui::SameLine();
-    ImGui::Checkbox("heat map", &layers_.heatmap);
-    ImGui::SameLine();
-    ImGui::Checkbox("wireframe", &layers_.wireframe);
-    if (layers_.heatmap) {
-      ImGui::SetNextItemWidth(160);
-      ImGui::SliderFloat("heat max [mm]", &heat_max_mm_, 0.25f, 10.0f, "%.2f");
-    }
+    layers_panel();
   }
   if (ImGui::CollapsingHeader("Camera", ImGuiTreeNodeFlags_DefaultOpen)) {
-    if (ImGui::Button("Frontal")) set_view(View::Frontal);
-    ImGui::SameLine();
-    if (ImGui::Button("Left")) set_view(View::Left);
-    ImGui::SameLine();
-    if (ImGui::Button("Right")) set_view(View::Right);
-    ImGui::SameLine();
-    if (ImGui::Button("Mouth")) set_view(View::Mouth);
-    ImGui::TextDisabled("drag: orbit, right/shift-drag: pan, wheel: zoom");
+    camera_panel();
   }
   if (ImGui::CollapsingHeader("Capture")) {
-    ImGui::SetNextItemWidth(200);
-    ImGui::InputText("##png", &screenshot_path_);
-    ImGui::SameLine();
-    if (ImGui::Button("Screenshot")) take_screenshot(screenshot_path_);
-    ImGui::SetNextItemWidth(200);
-    ImGui::InputText("##mp4", &movie_path_);
-    ImGui::SameLine();
-    if (!recorder_) {
-      if (ImGui::Button("Record")) start_recording(movie_path_);
-    } else if (ImGui::Button("Stop")) {
-      stop_recording();
-    }
-    if (recorder_) ImGui::Text("recording: %d frames", recorder_->frames());
+    capture_panel();
   }
   ImGui::EndChild();
   ImGui::End();
@@ -913,6 +961,135 @@ void Viewer::render_face(const Camera& cam) {
 // ---------------------------------------------------------------------------------------------
 // Scripts
 
+// A wait of the script: Hold until it is over (Fail when the simulation stopped first).
+Viewer::ScriptStep Viewer::script_wait(const ViewScriptStep& s, Clock::time_point now) {
+  if (s.action == ViewAction::Wait) {
+    if (!script_waiting_) {
+      script_waiting_ = true;
+      wait_until_ = now + std::chrono::microseconds(static_cast<long long>(s.number * 1e6));
+    }
+    if (now < wait_until_) return ScriptStep::Hold;
+    script_waiting_ = false;
+    return ScriptStep::Done;
+  }
+  if (!script_waiting_) {
+    script_waiting_ = true;
+    wait_sim_t_ = s.relative ? sim_->snapshot().time_s + s.number : s.number;
+  }
+  if (snap_.time_s + 1e-9 < wait_sim_t_) {
+    if (!snap_.error.empty()) {
+      script_failure_ = script_->where(s) +
+                        ": the simulation stopped at t = " + std::to_string(snap_.time_s) +
+                        " s: " + snap_.error;
+      return ScriptStep::Fail;
+    }
+    return ScriptStep::Hold;
+  }
+  script_waiting_ = false;
+  return ScriptStep::Done;
+}
+
+void Viewer::script_impairment(const ViewScriptStep& s) {
+  const bool par = s.action == ViewAction::Paralyze;
+  if (s.args[0] == "L" || s.args[0] == "R") {
+    const int si = s.args[0] == "L" ? 0 : 1;
+    if (par)
+      side_paralysed_[si] = s.on;
+    else
+      side_weak_[si] = static_cast<float>(s.number);
+  } else {
+    for (int k : rig_.resolve(s.args[0])) {
+      if (par)
+        paralysed_[k] = s.on;
+      else
+        weak_[k] = static_cast<float>(s.number);
+    }
+  }
+  update_scales();
+}
+
+// The script's actions that act at once (the waits, screenshots and quitting aside).
+void Viewer::script_action(const ViewScriptStep& s) {
+  switch (s.action) {
+    case ViewAction::Set:
+      set_muscles(rig_.resolve(s.args[0]), s.number);
+      break;
+    case ViewAction::Preset:
+      choose_preset(s.args[0]);
+      break;
+    case ViewAction::Save:
+      save_expression(s.args[0]);
+      break;
+    case ViewAction::Record:
+      start_recording(s.args[0]);
+      break;
+    case ViewAction::StopRecord:
+      stop_recording();
+      break;
+    case ViewAction::Play:
+      sim_->set_running(true);
+      snap_.running = true;
+      break;
+    case ViewAction::Pause:
+      sim_->set_running(false);
+      snap_.running = false;
+      break;
+    case ViewAction::Step:
+      sim_->request_steps(static_cast<int>(s.number));
+      snap_.running = false;
+      break;
+    case ViewAction::Reset:
+      sim_->reset();
+      snap_.time_s = 0;
+      break;
+    case ViewAction::View:
+      set_view(parse_view(s.args[0]));
+      break;
+    case ViewAction::Layer:
+      *layers_.get(s.args[0]) = s.on;
+      break;
+    case ViewAction::Integrator:
+      set_integrator(parse_integrator(s.args[0]), 0);
+      break;
+    case ViewAction::Dt:
+      set_integrator(integrator_at(integrator_index_), s.number * 1e3);
+      break;
+    case ViewAction::Speed:
+      speed_ = static_cast<float>(s.number);
+      sim_->set_speed(s.number);
+      break;
+    case ViewAction::Link:
+      link_ = s.on;
+      break;
+    case ViewAction::Click:
+      pick(s.number, s.number2);
+      break;
+    default:  // script_step's own
+      break;
+  }
+}
+
+Viewer::ScriptStep Viewer::script_step(const ViewScriptStep& s, Clock::time_point now) {
+  switch (s.action) {
+    case ViewAction::Wait:
+    case ViewAction::WaitSim:
+      return script_wait(s, now);
+    case ViewAction::Screenshot:
+      // Taken at the end of this frame; the script goes on in the next one.
+      take_screenshot(s.args[0]);
+      return ScriptStep::Yield;
+    case ViewAction::Paralyze:
+    case ViewAction::Weaken:
+      script_impairment(s);
+      return ScriptStep::Done;
+    case ViewAction::Quit:
+      return ScriptStep::Quit;
+    default:
+      script_action(s);
+      return ScriptStep::Done;
+  }
+}
+
 bool Viewer::run_script() {
   if (!script_ || script_pos_ >= script_->steps.size()) return true;
   const auto now = Clock::now();
@@ -925,115 +1102,12 @@ bool Viewer::run_script() {
     return false;
   }
   while (script_pos_ < script_->steps.size()) {
-    const ViewScriptStep& s = script_->steps[script_pos_];
-    switch (s.action) {
-      case ViewAction::Wait:
-        if (!script_waiting_) {
-          script_waiting_ = true;
-          wait_until_ = now + std::chrono::microseconds(static_cast<long long>(s.number * 1e6));
-        }
-        if (now < wait_until_) return true;
-        script_waiting_ = false;
-        break;
-      case ViewAction::WaitSim:
-        if (!script_waiting_) {
-          script_waiting_ = true;
-          wait_sim_t_ = s.relative ? sim_->snapshot().time_s + s.number : s.number;
-        }
-        if (snap_.time_s + 1e-9 < wait_sim_t_) {
-          if (!snap_.error.empty()) {
-            script_failure_ = script_->where(s) +
-                              ": the simulation stopped at t = " + std::to_string(snap_.time_s) +
-                              " s: " + snap_.error;
-            return false;
-          }
-          return true;
-        }
-        script_waiting_ = false;
-        break;
-      case ViewAction::Set:
-        set_muscles(rig_.resolve(s.args[0]), s.number);
-        break;
-      case ViewAction::Preset:
-        choose_preset(s.args[0]);
-        break;
-      case ViewAction::Save:
-        save_expression(s.args[0]);
-        break;
-      case ViewAction::Screenshot:
-        // Taken at the end of this frame; the script goes on in the next one.
-        take_screenshot(s.args[0]);
-        ++script_pos_;
-        return true;
-      case ViewAction::Record:
-        start_recording(s.args[0]);
-        break;
-      case ViewAction::StopRecord:
-        stop_recording();
-        break;
-      case ViewAction::Play:
-        sim_->set_running(true);
-        snap_.running = true;
-        break;
-      case ViewAction::Pause:
-        sim_->set_running(false);
-        snap_.running = false;
-        break;
-      case ViewAction::Step:
-        sim_->request_steps(static_cast<int>(s.number));
-        snap_.running = false;
-        break;
-      case ViewAction::Reset:
-        sim_->reset();
-        snap_.time_s = 0;
-        break;
-      case ViewAction::View:
-        set_view(parse_view(s.args[0]));
-        break;
-      case ViewAction::Layer:
-        *layers_.get(s.args[0]) = s.on;
-        break;
-      case ViewAction::Integrator:
-        set_integrator(parse_integrator(s.args[0]), 0);
-        break;
-      case ViewAction::Dt:
-        set_integrator(integrator_at(integrator_index_), s.number * 1e3);
-        break;
-      case ViewAction::Speed:
-        speed_ = static_cast<float>(s.number);
-        sim_->set_speed(s.number);
-        break;
-      case ViewAction::Paralyze:
-      case ViewAction::Weaken: {
-        const bool par = s.action == ViewAction::Paralyze;
-        if (s.args[0] == "L" || s.args[0] == "R") {
-          const int si = s.args[0] == "L" ? 0 : 1;
-          if (par)
-            side_paralysed_[si] = s.on;
-          else
-            side_weak_[si] = static_cast<float>(s.number);
-        } else {
-          for (int k : rig_.resolve(s.args[0])) {
-            if (par)
-              paralysed_[k] = s.on;
-            else
-              weak_[k] = static_cast<float>(s.number);
-          }
-        }
-        update_scales();
-        break;
-      }
-      case ViewAction::Link:
-        link_ = s.on;
-        break;
-      case ViewAction::Click:
-        pick(s.number, s.number2);
-        break;
-      case ViewAction::Quit:
-        ++script_pos_;
-        return false;
-    }
+    const ScriptStep r = script_step(script_->steps[script_pos_], now);
+    if (r == ScriptStep::Hold) return true;
+    if (r == ScriptStep::Fail) return false;
     ++script_pos_;
+    if (r == ScriptStep::Yield) return true;
+    if (r == ScriptStep::Quit) return false;
   }
   return true;
 }
@@ -1050,9 +1124,8 @@ void Viewer::apply_initial_pose() {
   update_scales();
 }
 
-int Viewer::run() {
-  bind_script();
-  // Checked before the window opens, too.
+// The simulation thread, with the options checked before the window opens, too.
+void Viewer::start_simulation() {
   (void)args_.pose.activations();
   (void)args_.pose.impairment();
   if (!args_.pose.expression.empty()) (void)timeline_of(args_.pose.expression);
@@ -1066,6 +1139,93 @@ int Viewer::run() {
   dt_ms_ = static_cast<float>(1e3 * snap_.dt_s);
   speed_ = static_cast<float>(args_.speed);
   sim_->set_speed(args_.speed);
+}
+
+// The frame's layout, the latest snapshot, the sliders that follow it and the mouth measures.
+void Viewer::update_frame() {
+  panel_w_ = std::clamp(args_.panel, 0, fb_w_ / 2);
+  view_w_ = std::max(fb_w_ - panel_w_, 16);
+  view_h_ = std::max(fb_h_, 16);
+  sim_->update(snap_);
+  for (std::size_t k = 0; k < slider_.size() && k < snap_.activation.size(); ++k)
+    slider_[k] = static_cast<float>(snap_.activation[k]);
+  if (has_measures_ && measured_version_ != snap_.version) {
+    try {
+      measures_ = measure_apex(*tissue_, sim_->rest(), snap_.x);
+    } catch (const Error&) {
+      has_measures_ = false;
+    }
+    measured_version_ = snap_.version;
+  }
+}
+
+// The screenshots asked for in this frame, read back from the window.
+void Viewer::write_screenshots() {
+  for (const std::string& path : pending_screenshots_) {
+    try {
+      const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+      std::error_code ec;
+      if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+      write_png(path, read_window(fb_w_, fb_h_));
+      char line[256];
+      std::snprintf(line, sizeof line, "screenshot %s (%dx%d, t = %.3f s)", path.c_str(), fb_w_,
+                    fb_h_, snap_.time_s);
+      status(line);
+    } catch (const Error& e) {
+      if (script_) script_failure_ = e.what();
+      status(e.what(), true);
+    }
+  }
+  pending_screenshots_.clear();
+}
+
+void Viewer::draw_frame() {
+  ImGui_ImplOpenGL3_NewFrame();
+  ImGui_ImplGlfw_NewFrame();
+  ImGui::NewFrame();
+  panel();
+  mouse();
+  ImGui::Render();
+  draw_face();
+  const auto panel_t0 = Clock::now();
+  ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+  if (args_.profile) glFinish();
+  panel_ms_ += 1e3 * seconds(Clock::now() - panel_t0);
+  write_screenshots();
+  gl_errors_.check("in a frame");
+  glfwSwapBuffers(window_);
+  ++frames_;
+}
+
+// The closing lines; throws when the script failed or OpenGL reported errors.
+void Viewer::report() {
+  const double wall = seconds(Clock::now() - start_);
+  const SimSnapshot last = sim_->snapshot();
+  std::printf(
+      "sabiom view: %lld frames in %.2f s: %.1f fps (%.1f ms to draw a frame); simulation: "
+      "%lld steps to t = %.3f s, %.1f ms per step (%s, dt %.4g s, %d thread%s); OpenGL errors: "
+      "%d\n",
+      static_cast<long long>(frames_), wall, wall > 0 ? frames_ / wall : 0.0, draw_ms_,
+      static_cast<long long>(last.steps), last.time_s, last.step_ms, to_string(last.integrator),
+      last.dt_s, args_.threads, args_.threads == 1 ? "" : "s", gl_errors_.count());
+  std::fflush(stdout);
+  if (args_.profile && frames_ > 0)
+    std::printf(
+        "sabiom view: face drawn %lld times: scene %.1f ms, OpenGL %.1f ms each; panel "
+        "%.1f ms a frame\n",
+        static_cast<long long>(face_renders_), scene_ms_ / std::max<double>(face_renders_, 1),
+        face_ms_ / std::max<double>(face_renders_, 1), panel_ms_ / frames_);
+  if (!script_failure_.empty()) throw Error(script_failure_);
+  if (gl_errors_.count() > 0) {
+    std::string m = "view: " + std::to_string(gl_errors_.count()) + " OpenGL error(s):";
+    for (const std::string& e : gl_errors_.messages()) m += "\n  " + e;
+    throw Error(m);
+  }
+}
+
+int Viewer::run() {
+  bind_script();
+  start_simulation();
   struct Closer {
     Viewer* v;
     ~Closer() {
@@ -1089,54 +1249,12 @@ int Viewer::run() {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       continue;
     }
-    panel_w_ = std::clamp(args_.panel, 0, fb_w_ / 2);
-    view_w_ = std::max(fb_w_ - panel_w_, 16);
-    view_h_ = std::max(fb_h_, 16);
-    sim_->update(snap_);
-    for (std::size_t k = 0; k < slider_.size() && k < snap_.activation.size(); ++k)
-      slider_[k] = static_cast<float>(snap_.activation[k]);
-    if (has_measures_ && measured_version_ != snap_.version) {
-      try {
-        measures_ = measure_apex(*tissue_, sim_->rest(), snap_.x);
-      } catch (const Error&) {
-        has_measures_ = false;
-      }
-      measured_version_ = snap_.version;
-    }
+    update_frame();
     if (!script_done && !run_script()) {
       script_done = true;
       quit_ = true;
     }
-    ImGui_ImplOpenGL3_NewFrame();
-    ImGui_ImplGlfw_NewFrame();
-    ImGui::NewFrame();
-    panel();
-    mouse();
-    ImGui::Render();
-    draw_face();
-    const auto panel_t0 = Clock::now();
-    ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
-    if (args_.profile) glFinish();
-    panel_ms_ += 1e3 * seconds(Clock::now() - panel_t0);
-    for (const std::string& path : pending_screenshots_) {
-      try {
-        const std::filesystem::path parent = std::filesystem::path(path).parent_path();
-        std::error_code ec;
-        if (!parent.empty()) std::filesystem::create_directories(parent, ec);
-        write_png(path, read_window(fb_w_, fb_h_));
-        char line[256];
-        std::snprintf(line, sizeof line, "screenshot %s (%dx%d, t = %.3f s)", path.c_str(), fb_w_,
-                      fb_h_, snap_.time_s);
-        status(line);
-      } catch (const Error& e) {
-        if (script_) script_failure_ = e.what();
-        status(e.what(), true);
-      }
-    }
-    pending_screenshots_.clear();
-    gl_errors_.check("in a frame");
-    glfwSwapBuffers(window_);
-    ++frames_;
+    draw_frame();
     const auto end = Clock::now();
     draw_ms_ = 0.9 * draw_ms_ + 0.1 * 1e3 * seconds(end - frame_start);
     const double dt = seconds(end - last_frame);
@@ -1147,28 +1265,7 @@ int Viewer::run() {
     if (left > 0) std::this_thread::sleep_for(std::chrono::duration<double>(left));
   }
   stop_recording();
-  const double wall = seconds(Clock::now() - start_);
-  const SimSnapshot last = sim_->snapshot();
-  std::printf(
-      "sabiom view: %lld frames in %.2f s: %.1f fps (%.1f ms to draw a frame); simulation: "
-      "%lld steps to t = %.3f s, %.1f ms per step (%s, dt %.4g s, %d thread%s); OpenGL errors: "
-      "%d\n",
-      static_cast<long long>(frames_), wall, wall > 0 ? frames_ / wall : 0.0, draw_ms_,
-      static_cast<long long>(last.steps), last.time_s, last.step_ms, to_string(last.integrator),
-      last.dt_s, args_.threads, args_.threads == 1 ? "" : "s", gl_errors_.count());
-  std::fflush(stdout);
-  if (args_.profile && frames_ > 0)
-    std::printf(
-        "sabiom view: face drawn %lld times: scene %.1f ms, OpenGL %.1f ms each; panel "
-        "%.1f ms a frame\n",
-        static_cast<long long>(face_renders_), scene_ms_ / std::max<double>(face_renders_, 1),
-        face_ms_ / std::max<double>(face_renders_, 1), panel_ms_ / frames_);
-  if (!script_failure_.empty()) throw Error(script_failure_);
-  if (gl_errors_.count() > 0) {
-    std::string m = "view: " + std::to_string(gl_errors_.count()) + " OpenGL error(s):";
-    for (const std::string& e : gl_errors_.messages()) m += "\n  " + e;
-    throw Error(m);
-  }
+  report();
   return 0;
 }
 
