@@ -213,7 +213,7 @@ struct Simulation {
   int frames = 0;
 };
 
-// Checks the arguments in the order the user reads them, so that the first bad one is named.
+// Everything that can be checked before the tissue is built: a bad argument fails at once.
 Simulation check_inputs(const SimulateArgs& a) {
   if (a.pose.expression.empty() && a.pose.activate.empty())
     throw Error("simulate: give --expression NAME|FILE or --activate MUSCLE=A (or both)");
