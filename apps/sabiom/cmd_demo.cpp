@@ -436,43 +436,24 @@ void write_grids(const Demo& d, const std::vector<ExpressionResult>& results) {
             render_grid(*d.tissue, panels, &d.rest, &d.rig, go, std::min<int>(4, panels.size())));
 }
 
-// The single-muscle targets of the .glb, the groups the ARKit aliases need and the ARKit shapes
-// that are combinations of muscles, as `sabiom export` makes them (docs/CLI.md).
+// The muscle targets of the .glb as `sabiom export` makes them (docs/CLI.md), solved with a
+// looser tolerance.
 void add_muscle_targets(const Demo& d, const DynamicsOptions& stat, FaceExport& fe) {
   const Tissue& tissue = *d.tissue;
-  const Rig& rig = d.rig;
-  const int M = static_cast<int>(rig.muscles.size());
   DynamicsOptions loose = stat;
   loose.newton_tolerance_n = std::max(d.a.tolerance_n, 1e-3);
   loose.newton_max_iterations = std::min(d.a.max_iterations, 20);
-  Simulator sim(rig.model(d.tissue, loose));
+  Simulator sim(d.rig.model(d.tissue, loose));
   auto pose = [&](const std::vector<double>& act) {
-    return skin_positions(tissue, static_pose(sim, rig, act, {}, 0.5));
+    return skin_positions(tissue, static_pose(sim, d.rig, act, {}, 0.5));
   };
-  for (int k = 0; k < M; ++k) {
-    std::vector<double> act(M, 0.0);
-    act[k] = 1.0;
-    fe.muscles.push_back({rig.muscles[k].name, pose(act), "muscle"});
-  }
-  for (const MorphAlias& al : arkit_alias_table()) {
-    if (rig.find(al.target) >= 0) continue;
-    bool have = false;
-    for (const MorphTarget& t : fe.muscles) have = have || t.name == al.target;
-    std::vector<double> act(M, 0.0);
-    for (int k = 0; k < M; ++k)
-      if (rig.muscles[k].name.rfind(al.target + ".", 0) == 0) act[k] = 1.0;
-    if (have || std::find(act.begin(), act.end(), 1.0) == act.end()) continue;
-    fe.muscles.push_back({al.target, pose(act), "group"});
-  }
-  for (const ArkitShape& shape : arkit_shape_table()) {
-    const auto act = arkit_shape_activation(rig, shape);
-    if (!act) continue;
-    std::vector<Vec3> p = pose(act->activation);
-    if (!act->base.empty()) {
-      const std::vector<Vec3> base = pose(act->base);
+  for (const TargetSpec& t : all_muscle_targets(d.rig)) {
+    std::vector<Vec3> p = pose(t.activation);
+    if (!t.base.empty()) {
+      const std::vector<Vec3> base = pose(t.base);
       for (std::size_t v = 0; v < p.size(); ++v) p[v] = fe.neutral[v] + p[v] - base[v];
     }
-    fe.muscles.push_back({shape.name, std::move(p), "arkit"});
+    fe.muscles.push_back({t.name, std::move(p), t.kind});
   }
 }
 

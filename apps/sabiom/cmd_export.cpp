@@ -99,13 +99,6 @@ std::string stats_note(const std::string& what, const SolveStats& s, double tole
   return o.str();
 }
 
-// A morph target to compute: a name and the activation of every rig muscle.
-struct TargetSpec {
-  std::string name, kind;
-  std::vector<double> activation;
-  std::vector<double> base;  // non-empty: the target is rest + pose(activation) - pose(base)
-};
-
 void check_args(const ExportArgs& a) {
   if (a.weights != "fit" && a.weights != "activation")
     throw Error("--weights '" + a.weights + "': choose fit or activation");
@@ -166,11 +159,29 @@ class MuscleTargets {
         list.push_back({shape.name, "arkit", act->activation, act->base});
     }
   }
+  // Each muscle alone and, with `arkit`, the groups and shapes above.
+  void add_all(bool arkit) {
+    for (const Muscle& m : rig_.muscles) add_group(m.name);
+    if (arkit) {
+      add_alias_groups();
+      add_arkit_shapes();
+    }
+  }
   std::vector<TargetSpec> list;
 
  private:
   const Rig& rig_;
 };
+
+}  // namespace
+
+std::vector<TargetSpec> all_muscle_targets(const Rig& rig) {
+  MuscleTargets targets(rig);
+  targets.add_all(true);
+  return std::move(targets.list);
+}
+
+namespace {
 
 std::vector<TargetSpec> muscle_targets(const ExportArgs& a, const Rig& rig,
                                        const std::vector<Expression>& exprs) {
@@ -178,11 +189,7 @@ std::vector<TargetSpec> muscle_targets(const ExportArgs& a, const Rig& rig,
   const bool all = a.muscles.size() == 1 && a.muscles[0] == "all";
   const bool none = a.muscles.size() == 1 && a.muscles[0] == "none";
   if (all) {
-    for (const Muscle& m : rig.muscles) targets.add_group(m.name);
-    if (a.arkit) {
-      targets.add_alias_groups();
-      targets.add_arkit_shapes();
-    }
+    targets.add_all(a.arkit);
   } else if (!none) {
     for (const std::string& n : a.muscles) {
       if (n == "all" || n == "none")

@@ -72,6 +72,18 @@ struct PhotoArgs {
 // Titled panels side by side (the paper-style mouth pictures of `compare` and `fit`).
 [[nodiscard]] Image side_by_side(const std::vector<std::pair<std::string, Image>>& panels);
 
+// A morph target to compute: a name, its kind (muscle, group, arkit) and the activation of every
+// rig muscle.
+struct TargetSpec {
+  std::string name, kind;
+  std::vector<double> activation;
+  std::vector<double> base;  // non-empty: the target is rest + pose(activation) - pose(base)
+};
+// The muscle targets of `sabiom export --muscles all` (cmd_export.cpp): each muscle alone, the
+// groups the ARKit aliases need and the ARKit shapes that are combinations of muscles, those the
+// rig has.
+[[nodiscard]] std::vector<TargetSpec> all_muscle_targets(const Rig& rig);
+
 // Each returns the command's exit code when it runs.
 void add_info(CLI::App& app, std::function<void(std::function<int()>)> set_run);
 void add_tissue(CLI::App& app, std::function<void(std::function<int()>)> set_run);
