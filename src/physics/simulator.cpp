@@ -782,7 +782,7 @@ class ContactCorrection {
     // Columns of S for the constraints whose vectors are not kept (the cache full): filled, and
     // flagged, as those vectors are made.
     std::vector<char> streamed(static_cast<std::size_t>(na), 0);
-    make_vectors(active, [&](int q, const Eigen::VectorXf& z) {
+    const Groups unkept = make_vectors(active, [&](int q, const Eigen::VectorXf& z) {
       for (int p = 0; p < na; ++p) S(p, q) = udot(active[p], z);
       streamed[q] = 1;
     });
@@ -796,61 +796,32 @@ class ContactCorrection {
     // Factorised in place: S can be large (one row per contact) and is not needed after.
     const Eigen::LDLT<Eigen::Ref<Eigen::MatrixXd>> ldlt(S);
     const Eigen::VectorXd coef = ldlt.solve(w);
-    bool any_streamed = false;
-    for (int p = 0; p < na; ++p) {
-      if (streamed[p])
-        any_streamed = true;
-      else
-        yv -= coef[p] * active[p].z->cast<double>();
-    }
-    // The vectors not kept enter as one solve, A0^-1 (sum_p coef_p u_p): memory stays that of
-    // the cache however many constraints are active.
-    if (any_streamed) {
-      Eigen::VectorXd r = Eigen::VectorXd::Zero(3 * c_.nf);
-      for (int p = 0; p < na; ++p) {
-        if (!streamed[p]) continue;
-        const Active& c = active[p];
-        if (c.a >= 0) r.segment<3>(3 * c.a) += coef[p] * c.n;
-        if (c.b >= 0) r.segment<3>(3 * c.b) -= coef[p] * c.n;
-      }
-      Eigen::VectorXd dz;
-      factor_.solve(r, dz, threads_);
-      yv -= dz;
-      ++c_.prof.back_substitutions;
-    }
+    for (int p = 0; p < na; ++p)
+      if (!streamed[p]) yv -= coef[p] * active[p].z->cast<double>();
+    // The vectors not kept are made again, bit for bit, and dropped: the step must use the very
+    // vectors of S's columns, or the exact constraints (the bone) hold only to the solve's
+    // rounding times S's condition.
+    solve_vectors(active, unkept, [&](std::size_t g, const Eigen::VectorXf& z) {
+      for (int q : unkept[g]) yv -= coef[q] * z.cast<double>();
+    });
+    c_.prof.back_substitutions += static_cast<std::int64_t>(unkept.size());
   }
 
-  // The vectors of the constraints new since the factorisation, solved together: one pass over
-  // the factor per batch of them. Those that fit in the cache are kept; the others are handed to
-  // `stream(q, z)` for each constraint q they belong to, and then dropped.
-  template <class Stream>
-  void make_vectors(const std::vector<Active>& active, Stream&& stream) {
-    std::vector<int> fresh;                 // the first constraint of each vector to make
-    std::vector<std::vector<int>> sharing;  // per fresh vector: every constraint it belongs to
-    for (int q = 0; q < static_cast<int>(active.size()); ++q) {
-      const Active& c = active[q];
-      if (c.z->size() != 0) continue;
-      const auto it =
-          std::find_if(fresh.begin(), fresh.end(), [&](int f) { return active[f].z == c.z; });
-      if (it == fresh.end()) {
-        fresh.push_back(q);
-        sharing.push_back({q});
-      } else {
-        sharing[static_cast<std::size_t>(it - fresh.begin())].push_back(q);
-      }
-    }
-    const auto count_fresh = static_cast<std::int64_t>(fresh.size());
-    c_.prof.contact_vectors_dropped += v_.trim(count_fresh, step_);
-    const std::int64_t keep = std::clamp<std::int64_t>(v_.capacity - v_.kept, 0, count_fresh);
-    // In batches of at most kBatch columns: the solve's work buffers grow to the widest batch
-    // and stay, and each column's arithmetic is the same in any batch.
+  // Constraints that share one vector (its first constraint gives u), one group per vector.
+  using Groups = std::vector<std::vector<int>>;
+
+  // The vectors of `groups`, A0^-1 u, in batches of at most kBatch columns (the solve's work
+  // buffers grow to the widest batch and stay; each column's arithmetic is the same in any
+  // batch), each handed to `use(group, z)` in single precision.
+  template <class Use>
+  void solve_vectors(const std::vector<Active>& active, const Groups& groups, Use&& use) {
     constexpr std::size_t kBatch = 32;
-    Eigen::VectorXf scratch;
-    for (std::size_t first = 0; first < fresh.size(); first += kBatch) {
-      const std::size_t count = std::min(kBatch, fresh.size() - first);
+    Eigen::VectorXf z;
+    for (std::size_t first = 0; first < groups.size(); first += kBatch) {
+      const std::size_t count = std::min(kBatch, groups.size() - first);
       Eigen::MatrixXd U = Eigen::MatrixXd::Zero(3 * c_.nf, static_cast<int>(count));
       for (std::size_t k = 0; k < count; ++k) {
-        const Active& c = active[fresh[first + k]];
+        const Active& c = active[groups[first + k].front()];
         const int col = static_cast<int>(k);
         if (c.a >= 0) U.block<3, 1>(3 * c.a, col) = c.n;
         if (c.b >= 0) U.block<3, 1>(3 * c.b, col) = -c.n;
@@ -858,19 +829,44 @@ class ContactCorrection {
       Eigen::MatrixXd Z;
       factor_.solve(U, Z, threads_);
       for (std::size_t k = 0; k < count; ++k) {
-        const std::size_t f = first + k;
-        if (static_cast<std::int64_t>(f) < keep) {
-          *active[fresh[f]].z = Z.col(static_cast<int>(k)).cast<float>();
-          continue;
-        }
-        scratch = Z.col(static_cast<int>(k)).cast<float>();
-        for (int q : sharing[f]) stream(q, scratch);
+        z = Z.col(static_cast<int>(k)).cast<float>();
+        use(first + k, z);
       }
     }
+  }
+
+  // The vectors of the constraints new since the factorisation, solved together. Those that fit
+  // in the cache are kept; the others are handed to `stream(q, z)` for each constraint q they
+  // belong to, then dropped, and returned as groups.
+  template <class Stream>
+  Groups make_vectors(const std::vector<Active>& active, Stream&& stream) {
+    Groups fresh;  // per vector to make: every constraint it belongs to
+    for (int q = 0; q < static_cast<int>(active.size()); ++q) {
+      const Active& c = active[q];
+      if (c.z->size() != 0) continue;
+      const auto it = std::find_if(fresh.begin(), fresh.end(),
+                                   [&](const auto& g) { return active[g.front()].z == c.z; });
+      if (it == fresh.end()) {
+        fresh.push_back({q});
+      } else {
+        it->push_back(q);
+      }
+    }
+    const auto count_fresh = static_cast<std::int64_t>(fresh.size());
+    c_.prof.contact_vectors_dropped += v_.trim(count_fresh, step_);
+    const std::int64_t keep = std::clamp<std::int64_t>(v_.capacity - v_.kept, 0, count_fresh);
+    solve_vectors(active, fresh, [&](std::size_t g, const Eigen::VectorXf& z) {
+      if (static_cast<std::int64_t>(g) < keep) {
+        *active[fresh[g].front()].z = z;
+      } else {
+        for (int q : fresh[g]) stream(q, z);
+      }
+    });
     v_.kept += keep;
     c_.prof.contact_vectors_streamed += count_fresh - keep;
     c_.prof.back_substitutions += count_fresh;
     assert(v_.kept <= v_.capacity);
+    return Groups(fresh.begin() + keep, fresh.end());
   }
 
   const SolveContext& c_;
@@ -973,6 +969,19 @@ Eigen::VectorXd direction(const SolveContext& c, const Eigen::VectorXd& rf,
   }
   ++c.prof.back_substitutions;
   if (c.constant) contacts.apply(cur.x, dx, cur.pressed);
+  return dx;
+}
+
+// The direction at `cur` (direction()), its free-dof residual gathered into `rf`; the largest
+// node step of it into `stats.step_m`.
+Eigen::VectorXd newton_direction(const SolveContext& c, const Iterate& cur,
+                                 const SupernodalSolve<float>* fast, const CholmodLlt& llt,
+                                 ContactCorrection& contacts, Eigen::VectorXd& rf,
+                                 StepStats& stats) {
+  for (int q = 0; q < c.nf; ++q) rf.segment<3>(3 * q) = cur.r.segment<3>(3 * c.m.free_nodes[q]);
+  Eigen::VectorXd dx = direction(c, rf, fast, llt, contacts, cur);
+  stats.step_m = 0;
+  for (int q = 0; q < c.nf; ++q) stats.step_m = std::max(stats.step_m, dx.segment<3>(3 * q).norm());
   return dx;
 }
 
@@ -1084,12 +1093,9 @@ StepStats Simulator::minimize(const State& state, State& next, const std::vector
   for (int it = 0; it < max_it && (cur.norm >= o.newton_tolerance_n || (inertia && it == 0));
        ++it) {
     stats.iterations = it + 1;
-    for (int q = 0; q < nf; ++q) rf.segment<3>(3 * q) = cur.r.segment<3>(3 * m.free_nodes[q]);
     const Eigen::VectorXd dx =
-        direction(ctx, rf, constant && !exact ? &impl_->fast : nullptr,
-                  impl_->factor_for(inertia, tangent_redo).llt, contacts, cur);
-    stats.step_m = 0;
-    for (int q = 0; q < nf; ++q) stats.step_m = std::max(stats.step_m, dx.segment<3>(3 * q).norm());
+        newton_direction(ctx, cur, constant && !exact ? &impl_->fast : nullptr,
+                         impl_->factor_for(inertia, tangent_redo).llt, contacts, rf, stats);
     // (Not while the static solve's Levenberg-Marquardt term shortens the steps.)
     if (it > 0 && stats.step_m < o.newton_step_tolerance_m && reg == 0) {
       step_converged = true;

@@ -623,6 +623,31 @@ TEST(FaceContactCache, ACacheSmallerThanTheContactSetKeepsItsBoundAndTheMotion) 
   EXPECT_LT(max_node_distance(small.state.x, full.state.x), 2e-6);
 }
 
+// The bone's constraints are exact: with most of their vectors streamed (a cache for 4 of them),
+// no node of a strong press enters the bone, as with the default cache.
+TEST(FaceContactCache, StreamedVectorsKeepTheTissueOffTheBone) {
+  auto t = test::face_tissue(0);
+  const MuscleLoad press = press_into_bone(*t, 50, 25e-3);
+  const int steps = sanitizer_build() ? 10 : 30;
+  DynamicsOptions o = options(Integrator::BackwardEuler, 1.0 / 60);
+  auto base = make_model(t, {press}, o);
+  o.contact_cache_bytes = 4 * 3.0 * sizeof(float) * base->free_nodes.size();
+  auto m = make_model(t, {press}, o);
+  Simulator sim(m);
+  State s = rest_state(*m);
+  s.muscle[0].force_n = kPressN;
+  double lowest = lowest_skull_height(*m, s.x);
+  ASSERT_TRUE(run_steps(sim, s, Controls{{kPressN}}, steps, [&](const StepStats&) {
+    lowest = std::min(lowest, lowest_skull_height(*m, s.x));
+  }));
+  std::cout << "[ measure ] press onto the bone, " << steps << " steps, room for 4 vectors: "
+            << "largest contact set " << sim.profile().largest_contact_set << ", "
+            << sim.profile().contact_vectors_streamed << " streamed; lowest height " << lowest
+            << " m\n";
+  EXPECT_GT(sim.profile().contact_vectors_streamed, 0);
+  EXPECT_GE(lowest, -1e-9);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Equilibrium: the static solve, backward Euler run to rest and an explicit run to rest agree.
 
