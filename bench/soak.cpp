@@ -188,18 +188,22 @@ class Soak {
       failed_ = true;
       return Outcome::NotFinite;
     }
-    check_contacts();
+    check_contacts(st, t);
     return Outcome::Stepped;
   }
-  // Counted, reported with the activations of the moment, and the soak goes on from rest.
-  void blowup(const SimulationError& e, double t) {
-    ++s_.blowups;
+  // The channels at 0.05 or more at this step, for the reports of a failure.
+  std::string held_channels() const {
     std::string held;
     for (std::size_t k = 0; k < names_.size(); ++k) {
       if (act_[k] >= 0.05) held += " " + names_[k] + "=" + std::to_string(act_[k]).substr(0, 4);
     }
+    return held;
+  }
+  // Counted, reported with the activations of the moment, and the soak goes on from rest.
+  void blowup(const SimulationError& e, double t) {
+    ++s_.blowups;
     std::printf("FAIL blow-up %ld at step %ld (t = %.3f s): %s\n  activations >= 0.05:%s\n",
-                s_.blowups, s_.steps, t, e.what(), held.c_str());
+                s_.blowups, s_.steps, t, e.what(), held_channels().c_str());
     std::fflush(stdout);
     failed_ = true;
     state_ = rest_state(*model_);
@@ -219,14 +223,19 @@ class Soak {
     s_.max_residual = std::max(s_.max_residual, st.residual_n);
     s_.window_residual = std::max(s_.window_residual, st.residual_n);
   }
-  // The lip seam (no crossing) and the bone (no node beneath it).
-  void check_contacts() {
+  // The lip seam (no crossing) and the bone (no node beneath it); the first step that breaks
+  // either is reported with where and when, the step's solve and the activations.
+  void check_contacts(const StepStats& st, double t) {
     const Model& m = *model_;
     for (std::size_t p = 0; p < m.lip_pairs.size(); ++p) {
       const auto [u, l] = m.lip_pairs[p];
       const double gap = (node(state_.x, u) - node(state_.x, l)).dot(m.lip_normal[p]);
       s_.lowest_gap = std::min(s_.lowest_gap, gap);
-      if (gap < -1e-9) ++s_.lip_crossings;
+      if (gap < -1e-9 && s_.lip_crossings++ == 0) {
+        std::printf("FAIL first seam crossing at step %ld (t = %.3f s): pair %d-%d, gap %.3g mm",
+                    s_.steps, t, u, l, 1e3 * gap);
+        print_step(st);
+      }
     }
     for (int i = 0; i < m.num_nodes(); ++i) {
       s_.max_displacement =
@@ -234,8 +243,22 @@ class Soak {
       if (!m.has_skull[i]) continue;
       const double h = height_above_bone(m, state_.x, i);
       s_.lowest_height = std::min(s_.lowest_height, h);
-      if (h < -1e-9) ++s_.below_bone;
+      if (h < -1e-9 && s_.below_bone++ == 0) {
+        std::printf(
+            "FAIL first node beneath the bone at step %ld (t = %.3f s): node %d (surface %d of "
+            "skin, fascia, bone; vertex %d%s), height %.3g mm",
+            s_.steps, t, i, i / tissue_->n, i % tissue_->n,
+            m.teeth_row[i] >= 0 ? ", over the teeth" : "", 1e3 * h);
+        print_step(st);
+      }
     }
+  }
+  void print_step(const StepStats& st) const {
+    std::printf("; the step: %d iterations, %s, residual %.3g N, %s\n  activations >= 0.05:%s\n",
+                st.iterations, st.converged ? "converged" : "not converged", st.residual_n,
+                st.tangent_redo ? "redone with the tangent matrix" : "the constant matrix",
+                held_channels().c_str());
+    std::fflush(stdout);
   }
   void report(double w) {
     const double dt = options_.time_step_s;
