@@ -159,7 +159,7 @@ class CholmodCall {
 // (u = n e_i), each made on its first use and kept while the factor stays. At most `capacity`
 // are kept, so that memory stays bounded however many nodes the motion presses onto the bone:
 // before new ones are made those unused longest (then the lowest index) are dropped, and a
-// correction with more constraints than the cache holds uses the rest once and drops them.
+// correction with more constraints than the cache holds makes the rest for itself alone.
 struct ContactVectors {
   std::vector<Eigen::VectorXf> lip_z;    // per lip pair (3 nf), or empty
   std::vector<Eigen::VectorXf> skull_z;  // per node (3 nf), or empty
