@@ -7,6 +7,8 @@
 // the soak goes on from the rest state with a fresh simulator, so that one run counts them all.
 //   build/bench/sabiom_soak [--minutes M (10)] [--seed S (1)] [--level L (1)]
 //                           [--max-activation A (1): the ramps' targets lie in [0, A]]
+//                           [--steps N: stop after N steps instead (the same steps as any run
+//                            of that seed, to replay one that failed)]
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -75,12 +77,14 @@ struct SoakOptions {
   unsigned seed = 1;
   int level = 1;
   double max_activation = 1;
+  long steps = 0;  // 0: run for `minutes`
 };
 
 // False (after the usage line) on a bad command line.
 bool parse_args(int argc, char** argv, SoakOptions& o) {
   const char* usage =
-      "usage: sabiom_soak [--minutes M] [--seed S] [--level L] [--max-activation A]\n";
+      "usage: sabiom_soak [--minutes M] [--seed S] [--level L] [--max-activation A] [--steps "
+      "N]\n";
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string opt = argv[a];
     if (opt == "--minutes") {
@@ -91,13 +95,15 @@ bool parse_args(int argc, char** argv, SoakOptions& o) {
       o.level = std::atoi(argv[a + 1]);
     } else if (opt == "--max-activation") {
       o.max_activation = std::atof(argv[a + 1]);
+    } else if (opt == "--steps") {
+      o.steps = std::atol(argv[a + 1]);
     } else {
       std::fprintf(stderr, "%s", usage);
       return false;
     }
   }
   if ((argc - 1) % 2 != 0 || !(o.minutes > 0) || o.level < 0 ||
-      !(o.max_activation > 0 && o.max_activation <= 1)) {
+      !(o.max_activation > 0 && o.max_activation <= 1) || o.steps < 0) {
     std::fprintf(stderr, "%s", usage);
     return false;
   }
@@ -141,7 +147,7 @@ class Soak {
         o_.max_activation);
     start_ = Clock::now();
     double next_report = 30;
-    while (wall() < o_.minutes * 60) {
+    while (o_.steps > 0 ? s_.steps < o_.steps : wall() < o_.minutes * 60) {
       const Outcome r = step();
       if (r == Outcome::NotFinite) break;
       if (r == Outcome::BlowUp) continue;

@@ -1,11 +1,14 @@
 #include <omp.h>
 
+#include <Eigen/Cholesky>
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <cmath>
 #include <sabiom/physics/forces.hpp>
 #include <stdexcept>
 #include <type_traits>
+#include <vector>
 
 namespace sabiom {
 
@@ -642,6 +645,142 @@ void apply_skull_force_filter(const Model& m, const Eigen::VectorXd& x, Eigen::V
   }
 }
 
+namespace {
+
+// Constraints on the move (d_u, d_l) of one lip seam pair: row j holds while
+// value_j + grad_j . d >= 0.
+struct PairConstraints {
+  int count = 0;
+  Eigen::Matrix<double, 3, 6> grad = Eigen::Matrix<double, 3, 6>::Zero();
+  std::array<double, 3> value{};
+
+  void add(const Vec3& on_u, const Vec3& on_l, double v) {
+    grad.block<1, 3>(count, 0) = on_u.transpose();
+    grad.block<1, 3>(count, 3) = on_l.transpose();
+    value[count++] = v;
+  }
+  // Whether every constraint holds after the move d (to within `slack`).
+  bool holds(const Eigen::Matrix<double, 6, 1>& d, double slack) const {
+    for (int j = 0; j < count; ++j)
+      if (value[j] + grad.row(j).dot(d) < -slack) return false;
+    return true;
+  }
+};
+
+// A node within this of the bone after a pair's move is on it [m]: the move lands it on the bone
+// to within the curvature of the teeth's arch, relinearised away.
+constexpr double kPairOnBoneM = 1e-9;
+
+// Pair k's position constraints linearised at x: the seam (x_u - x_l) . n >= 0 and, where the
+// skull is on, each node's height above the bone or teeth beneath it.
+PairConstraints pair_positions(const Model& m, const Eigen::VectorXd& x, std::size_t k) {
+  const auto [u, l] = m.lip_pairs[k];
+  const Vec3& n = m.lip_normal[k];
+  PairConstraints c;
+  c.add(n, -n, (node(x, u) - node(x, l)).dot(n));
+  const Vec3 zero = Vec3::Zero();
+  for (const int i : {u, l}) {
+    if (!m.options().skull || !m.has_skull[i]) continue;
+    Vec3 p, nb;
+    bone_plane(m, x, i, p, nb);
+    c.add(i == u ? nb : zero, i == u ? zero : nb, (node(x, i) - p).dot(nb));
+  }
+  return c;
+}
+
+// Pair k's velocity constraints at x: the seam does not close, and a node on the bone does not
+// move into it.
+PairConstraints pair_velocities(const Model& m, const Eigen::VectorXd& x, const Eigen::VectorXd& v,
+                                std::size_t k) {
+  const auto [u, l] = m.lip_pairs[k];
+  const Vec3& n = m.lip_normal[k];
+  PairConstraints c;
+  c.add(n, -n, (node(v, u) - node(v, l)).dot(n));
+  const Vec3 zero = Vec3::Zero();
+  for (const int i : {u, l}) {
+    if (!m.options().skull || !m.has_skull[i]) continue;
+    Vec3 p, nb;
+    bone_plane(m, x, i, p, nb);
+    if ((node(x, i) - p).dot(nb) > kPairOnBoneM) continue;
+    c.add(i == u ? nb : zero, i == u ? zero : nb, node(v, i).dot(nb));
+  }
+  return c;
+}
+
+// The smallest mass-weighted change d of the pair's positions or velocities that satisfies `c`
+// (min sum m_i |d_i|^2 / 2 subject to value + grad d >= 0), found by trying the active sets in
+// turn (at most three constraints): the one whose multipliers are non-negative and whose change
+// satisfies every constraint is the unique KKT point of the convex problem. Without the seam's
+// neighbours this is the seam's own projection: inverse-mass weights, momentum kept (an
+// inelastic impact for velocities). False if no active set qualifies (the constraints
+// contradict each other).
+bool pair_change(const PairConstraints& c, double wu, double wl, Eigen::Matrix<double, 6, 1>& d) {
+  Eigen::Matrix<double, 6, 1> w;
+  w << wu, wu, wu, wl, wl, wl;  // inverse masses (0 for a fixed node)
+  for (int set = 1; set < (1 << c.count); ++set) {
+    std::vector<int> act;
+    for (int j = 0; j < c.count; ++j)
+      if (set & (1 << j)) act.push_back(j);
+    const int na = static_cast<int>(act.size());
+    Eigen::MatrixXd a(na, 6);
+    Eigen::VectorXd b(na);
+    for (int r = 0; r < na; ++r) {
+      a.row(r) = c.grad.row(act[r]);
+      b[r] = -c.value[act[r]];
+    }
+    const Eigen::MatrixXd s = a * w.asDiagonal() * a.transpose();
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(s);
+    const Eigen::VectorXd pivots = ldlt.vectorD().cwiseAbs();
+    if (ldlt.info() != Eigen::Success || pivots.minCoeff() <= 1e-12 * pivots.maxCoeff()) continue;
+    const Eigen::VectorXd lambda = ldlt.solve(b);
+    if (lambda.minCoeff() < 0) continue;
+    d = w.asDiagonal() * (a.transpose() * lambda);
+    if (c.holds(d, 1e-15)) return true;
+  }
+  return false;
+}
+
+// The seam's constraint alone (c's first row), when the pair's constraints contradict each other:
+// the lips must not cross.
+Eigen::Matrix<double, 6, 1> seam_change(const PairConstraints& c, double wu, double wl) {
+  const double g = std::min(c.value[0], 0.0);
+  Eigen::Matrix<double, 6, 1> d;
+  d << -(wu / (wu + wl)) * g * c.grad.block<1, 3>(0, 0).transpose(),
+      (wl / (wu + wl)) * g * c.grad.block<1, 3>(0, 0).transpose();
+  return d;
+}
+
+// Separates crossed lip seam pair k without pushing either node into the bone or the teeth
+// beneath it (the seam's normal leans into the teeth, so a move along it alone would): the
+// pair's constraints together, relinearised until they hold (the teeth's arch is curved); then
+// the same for the velocities, where `v` is given. Returns whether the pair moved.
+bool separate_lip_pair(const Model& m, Eigen::VectorXd& x, Eigen::VectorXd* v, std::size_t k) {
+  const Tissue& t = m.tissue();
+  const auto [u, l] = m.lip_pairs[k];
+  const double wu = t.fixed[u] ? 0.0 : 1.0 / t.mass[u];
+  const double wl = t.fixed[l] ? 0.0 : 1.0 / t.mass[l];
+  if ((node(x, u) - node(x, l)).dot(m.lip_normal[k]) >= 0 || wu + wl == 0) return false;
+  const auto apply = [&](Eigen::VectorXd& y, const Eigen::Matrix<double, 6, 1>& d) {
+    y.segment<3>(3 * u) += d.head<3>();
+    y.segment<3>(3 * l) += d.tail<3>();
+  };
+  Eigen::Matrix<double, 6, 1> d;
+  for (int round = 0; round < 4; ++round) {
+    const PairConstraints c = pair_positions(m, x, k);
+    if (c.holds(Eigen::Matrix<double, 6, 1>::Zero(), 0)) break;
+    const bool joint = pair_change(c, wu, wl, d);
+    apply(x, joint ? d : seam_change(c, wu, wl));
+    if (!joint) break;
+  }
+  if (!v) return true;
+  const PairConstraints c = pair_velocities(m, x, *v, k);
+  if (!c.holds(Eigen::Matrix<double, 6, 1>::Zero(), 0))
+    apply(*v, pair_change(c, wu, wl, d) ? d : seam_change(c, wu, wl));
+  return true;
+}
+
+}  // namespace
+
 int project_constraints(const Model& m, Eigen::VectorXd& x, Eigen::VectorXd* v, bool lips) {
   const Tissue& t = m.tissue();
   int moved = 0;
@@ -661,27 +800,8 @@ int project_constraints(const Model& m, Eigen::VectorXd& x, Eigen::VectorXd* v, 
     }
   }
   if (lips && m.options().lip_contact) {
-    for (std::size_t k = 0; k < m.lip_pairs.size(); ++k) {
-      const auto [u, l] = m.lip_pairs[k];
-      const Vec3& n = m.lip_normal[k];
-      const double g = (node(x, u) - node(x, l)).dot(n);
-      if (g >= 0) continue;
-      // Inverse-mass weights: the lighter node moves more, momentum is kept.
-      const double wu = t.fixed[u] ? 0.0 : 1.0 / t.mass[u];
-      const double wl = t.fixed[l] ? 0.0 : 1.0 / t.mass[l];
-      if (wu + wl == 0) continue;
-      x.segment<3>(3 * u) -= (wu / (wu + wl)) * g * n;
-      x.segment<3>(3 * l) += (wl / (wu + wl)) * g * n;
-      if (v) {
-        const double vu = v->segment<3>(3 * u).dot(n), vl = v->segment<3>(3 * l).dot(n);
-        if (vu - vl < 0) {  // approaching: an inelastic impact, both take the common velocity
-          const double vm = (wl * vu + wu * vl) / (wu + wl);
-          if (wu > 0) v->segment<3>(3 * u) += (vm - vu) * n;
-          if (wl > 0) v->segment<3>(3 * l) += (vm - vl) * n;
-        }
-      }
-      ++moved;
-    }
+    for (std::size_t k = 0; k < m.lip_pairs.size(); ++k)
+      if (separate_lip_pair(m, x, v, k)) ++moved;
   }
   return moved;
 }

@@ -141,6 +141,60 @@ TEST(Teeth, TheLipsRestOnTheDefaultRigsTeeth) {
   }
 }
 
+// The seam's normal leans into the teeth (the lips meet over them), so separating a crossed
+// pair along it alone would push the upper lip into the upper teeth: every pair of the default
+// face, set on its teeth and crossed by 0.5 mm while closing, comes out with the seam closed,
+// both nodes out of the teeth, no approaching or inward velocity, and no further move than it
+// needs.
+TEST(Teeth, SeparatingCrossedLipsKeepsThemOutOfTheTeeth) {
+  const test::FaceRig f = test::face_rig(1);
+  const Model& m = *f.model;
+  Eigen::VectorXd x = rest_state(m).x;
+  Eigen::VectorXd v = Eigen::VectorXd::Zero(x.size());
+  int into_teeth = 0;  // pairs whose seam-only separation would end in the teeth
+  for (std::size_t k = 0; k < m.lip_pairs.size(); ++k) {
+    const auto [u, l] = m.lip_pairs[k];
+    ASSERT_GE(m.teeth_row[u], 0);
+    Vec3 p, nu;
+    bone_plane(m, x, u, p, nu);
+    x.segment<3>(3 * u) -= height_above_bone(m, x, u) * nu;  // on the teeth
+    const Vec3& n = m.lip_normal[k];
+    const double gap = (Vec3(x.segment<3>(3 * u)) - Vec3(x.segment<3>(3 * l))).dot(n);
+    x.segment<3>(3 * l) += (gap + 5e-4) * n;  // 0.5 mm across
+    v.segment<3>(3 * u) = -0.1 * n;           // closing at 0.2 m/s
+    v.segment<3>(3 * l) = 0.1 * n;
+    if (n.dot(nu) < 0) ++into_teeth;
+  }
+  const Eigen::VectorXd before = x;
+  ASSERT_GT(into_teeth, 0);
+  project_constraints(m, x, &v, true);
+  double lowest_gap = 1, lowest_height = 1, largest_move = 0, approach = 0, inward = 0;
+  for (std::size_t k = 0; k < m.lip_pairs.size(); ++k) {
+    const auto [u, l] = m.lip_pairs[k];
+    const Vec3& n = m.lip_normal[k];
+    lowest_gap =
+        std::min(lowest_gap, (Vec3(x.segment<3>(3 * u)) - Vec3(x.segment<3>(3 * l))).dot(n));
+    approach = std::min(approach, (Vec3(v.segment<3>(3 * u)) - Vec3(v.segment<3>(3 * l))).dot(n));
+    for (int i : {u, l}) {
+      largest_move = std::max(largest_move, (x - before).segment<3>(3 * i).norm());
+      const double h = height_above_bone(m, x, i);
+      lowest_height = std::min(lowest_height, h);
+      Vec3 p, nb;
+      bone_plane(m, x, i, p, nb);
+      if (h < 1e-9) inward = std::min(inward, Vec3(v.segment<3>(3 * i)).dot(nb));
+    }
+  }
+  std::printf(
+      "    %zu pairs crossed by 0.5 mm (%d would go into the teeth along the seam): lowest gap "
+      "%.3g m, lowest height %.3g m, largest move %.3f mm\n",
+      m.lip_pairs.size(), into_teeth, lowest_gap, lowest_height, 1e3 * largest_move);
+  EXPECT_GE(lowest_gap, -1e-12);
+  EXPECT_GE(lowest_height, -1e-12);
+  EXPECT_GE(approach, -1e-12);
+  EXPECT_GE(inward, -1e-12);
+  EXPECT_LT(largest_move, 1.5e-3) << "the nodes go no further than the constraints need";
+}
+
 // A copy of the default rig with its "teeth" object's row `row` edited.
 std::string rig_with_teeth(const std::string& row, const nlohmann::json& edit) {
   nlohmann::json j = nlohmann::json::parse(test::read_file(default_rig_path()));
