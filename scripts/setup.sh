@@ -147,9 +147,13 @@ case "$MODE" in
     # its libFuzzer (in libclang-rt-14-dev) builds the readers' fuzz targets in the same folder.
     # Line tables only: file:line in the reports at a fraction of full debug information's cost;
     # -O1 compiles faster than -O2 and the tests run about as fast (docs/BENCHMARKS.md, CI).
+    # The clone's path mapped to "." in them: ccache hashes the build folder's absolute path into
+    # any compilation with debug information unless it is mapped, so without it no other clone's
+    # objects would ever be reused.
     build "$BUILD-asan" -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DSABIOM_SANITIZE=ON -DSABIOM_BUILD_BENCH=OFF \
-      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" >"$BUILD-asan.log" 2>&1 &
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG -fdebug-prefix-map=$ROOT=." \
+      >"$BUILD-asan.log" 2>&1 &
     asan_build=$!
     release_tests=0
     (cd "$BUILD" && ctest --output-on-failure -j "$JOBS") || release_tests=$?
