@@ -70,6 +70,20 @@ struct OffscreenRenderer::Impl {
       throw Error("cannot make the headless OpenGL context current: " +
                   egl_error_name(eglGetError()));
   }
+  // Deletes the GL objects (with their context current: they belong to it), the context and
+  // the display's connection; for the destructor and a constructor that failed part-way.
+  void release() {
+    if (context != EGL_NO_CONTEXT) {
+      if (eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, context)) {
+        renderer.reset();
+        targets.reset();
+      }
+      eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+      eglDestroyContext(display, context);
+    }
+    eglTerminate(display);
+    eglReleaseThread();
+  }
 };
 
 OffscreenRenderer::OffscreenRenderer(int samples) : impl_(std::make_unique<Impl>()) {
@@ -120,29 +134,12 @@ OffscreenRenderer::OffscreenRenderer(int samples) : impl_(std::make_unique<Impl>
     m.device = std::string(renderer ? renderer : "?") + ", OpenGL " + (version ? version : "?");
     m.renderer = std::make_unique<Renderer>();
   } catch (...) {
-    if (m.context != EGL_NO_CONTEXT) {
-      m.renderer.reset();
-      m.targets.reset();
-      eglMakeCurrent(m.display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-      eglDestroyContext(m.display, m.context);
-    }
-    eglTerminate(m.display);
-    eglReleaseThread();
+    m.release();
     throw;
   }
 }
 
-OffscreenRenderer::~OffscreenRenderer() {
-  Impl& m = *impl_;
-  if (eglMakeCurrent(m.display, EGL_NO_SURFACE, EGL_NO_SURFACE, m.context)) {
-    m.renderer.reset();
-    m.targets.reset();
-  }
-  eglMakeCurrent(m.display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-  eglDestroyContext(m.display, m.context);
-  eglTerminate(m.display);
-  eglReleaseThread();
-}
+OffscreenRenderer::~OffscreenRenderer() { impl_->release(); }
 
 Image OffscreenRenderer::render(const Scene& scene, const Camera& camera, int width, int height) {
   if (width < 1 || height < 1)

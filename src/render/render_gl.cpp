@@ -172,6 +172,16 @@ void main() {
 // Floats per vertex: position, normal, scalar, linear colour.
 constexpr int kStride = 10;
 
+// The info log of a shader or program (`get_iv`, `get_log`: its glGet*iv and glGet*InfoLog).
+template <class GetIv, class GetLog>
+std::string info_log(GLuint id, GetIv get_iv, GetLog get_log) {
+  GLint len = 0;
+  get_iv(id, GL_INFO_LOG_LENGTH, &len);
+  std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
+  get_log(id, len, nullptr, log.data());
+  return log;
+}
+
 GLuint compile(GLenum type, const std::string& source, const char* what) {
   const GLuint s = glCreateShader(type);
   const char* src = source.c_str();
@@ -180,10 +190,7 @@ GLuint compile(GLenum type, const std::string& source, const char* what) {
   GLint ok = 0;
   glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
   if (!ok) {
-    GLint len = 0;
-    glGetShaderiv(s, GL_INFO_LOG_LENGTH, &len);
-    std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
-    glGetShaderInfoLog(s, len, nullptr, log.data());
+    const std::string log = info_log(s, glGetShaderiv, glGetShaderInfoLog);
     glDeleteShader(s);
     throw Error(std::string("renderer: the ") + what + " shader does not compile: " + log);
   }
@@ -215,10 +222,7 @@ struct Program {
     GLint ok = 0;
     glGetProgramiv(id, GL_LINK_STATUS, &ok);
     if (!ok) {
-      GLint len = 0;
-      glGetProgramiv(id, GL_INFO_LOG_LENGTH, &len);
-      std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
-      glGetProgramInfoLog(id, len, nullptr, log.data());
+      const std::string log = info_log(id, glGetProgramiv, glGetProgramInfoLog);
       glDeleteProgram(id);
       id = 0;
       throw Error("renderer: the shader program does not link: " + log);
