@@ -865,6 +865,16 @@ AccessorView view_accessor(const std::string& path, const tinygltf::Model& model
   return v;
 }
 
+// An integer component in host order as a double; normalized, divided by the type's largest
+// value and clamped at -1 (the glTF rule, so that the two most negative values both give -1).
+template <class T>
+double integer_component(const unsigned char* bytes, bool normalized) {
+  T x;
+  std::memcpy(&x, bytes, sizeof(x));
+  const double d = x;
+  return normalized ? std::max(d / static_cast<double>(std::numeric_limits<T>::max()), -1.0) : d;
+}
+
 // Component c of element i, converted to double (normalized integers mapped to [0,1] / [-1,1]).
 double component(const AccessorView& v, std::size_t i, int c) {
   const int csize = component_size(v.component_type);
@@ -872,34 +882,22 @@ double component(const AccessorView& v, std::size_t i, int c) {
   std::memcpy(b.data(), v.base + i * v.stride + static_cast<std::size_t>(c * csize),
               static_cast<std::size_t>(csize));
   to_host_order(b.data(), static_cast<std::size_t>(csize), true);
-  auto get = [&](auto tag) {
-    decltype(tag) x;
-    std::memcpy(&x, b.data(), sizeof(x));
-    return x;
-  };
   switch (v.component_type) {
-    case TINYGLTF_COMPONENT_TYPE_BYTE: {
-      const double x = get(std::int8_t{});
-      return v.normalized ? std::max(x / 127.0, -1.0) : x;
+    case TINYGLTF_COMPONENT_TYPE_BYTE:
+      return integer_component<std::int8_t>(b.data(), v.normalized);
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+      return integer_component<std::uint8_t>(b.data(), v.normalized);
+    case TINYGLTF_COMPONENT_TYPE_SHORT:
+      return integer_component<std::int16_t>(b.data(), v.normalized);
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+      return integer_component<std::uint16_t>(b.data(), v.normalized);
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+      return integer_component<std::uint32_t>(b.data(), v.normalized);
+    case TINYGLTF_COMPONENT_TYPE_FLOAT: {
+      float x;
+      std::memcpy(&x, b.data(), sizeof(x));
+      return static_cast<double>(x);
     }
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: {
-      const double x = get(std::uint8_t{});
-      return v.normalized ? x / 255.0 : x;
-    }
-    case TINYGLTF_COMPONENT_TYPE_SHORT: {
-      const double x = get(std::int16_t{});
-      return v.normalized ? std::max(x / 32767.0, -1.0) : x;
-    }
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
-      const double x = get(std::uint16_t{});
-      return v.normalized ? x / 65535.0 : x;
-    }
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
-      const double x = get(std::uint32_t{});
-      return v.normalized ? x / 4294967295.0 : x;
-    }
-    case TINYGLTF_COMPONENT_TYPE_FLOAT:
-      return static_cast<double>(get(float{}));
     default:
       return 0.0;
   }
