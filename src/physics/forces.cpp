@@ -756,7 +756,8 @@ Eigen::Matrix<double, 6, 1> seam_change(const PairConstraints& c, double wu, dou
 // the same for the velocities, where `v` is given. Returns whether the pair moved.
 bool separate_lip_pair(const Model& m, Eigen::VectorXd& x, Eigen::VectorXd* v, std::size_t k) {
   const Tissue& t = m.tissue();
-  const auto [u, l] = m.lip_pairs[k];
+  const int u = m.lip_pairs[k].first,
+            l = m.lip_pairs[k].second;  // not a binding: clang 14 cannot capture one
   const double wu = t.fixed[u] ? 0.0 : 1.0 / t.mass[u];
   const double wl = t.fixed[l] ? 0.0 : 1.0 / t.mass[l];
   if ((node(x, u) - node(x, l)).dot(m.lip_normal[k]) >= 0 || wu + wl == 0) return false;
