@@ -3,7 +3,8 @@
 // writes into one folder the renders (frontal, lateral, neutral against expression, mouth
 // close-ups, heat maps, a grid of all of them), a movie of each (MP4 and GIF), the plots of muscle
 // force and landmark displacement over time, the animator exports (.glb with morph targets and
-// animations, PC2 point caches) and an index.html that shows it all with the measured figures.
+// animations, PC2 point caches) and an index.html that shows it all with the measured figures and
+// the face in 3D (three.js, demo_view3d.cpp).
 #include <unistd.h>
 
 #include <algorithm>
@@ -15,6 +16,7 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sabiom/core/error.hpp>
 #include <sabiom/io/export.hpp>
 #include <sabiom/render/image.hpp>
@@ -30,6 +32,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "demo_view3d.hpp"
 
 namespace sabiom::cli {
 
@@ -53,6 +56,7 @@ struct DemoArgs {
   bool movies = true;
   bool muscle_targets = true;
   bool quiet = false;
+  std::string three;  // the npm package three; empty: $SABIOM_THREE_DIR or setup.sh's
 };
 
 // DemoProgress: a bar redrawn in place on a terminal, plain lines otherwise.
@@ -197,18 +201,52 @@ Figure landmarks_figure(const Tissue& t, const ExpressionResult& r) {
   return {"Landmarks: " + r.name, {p, z}};
 }
 
+// One expression's pictures, movie and plots.
+void expression_html(std::ostringstream& h, const DemoArgs& a, const ExpressionResult& r) {
+  const std::string n = html_escape(r.name);
+  h << "<h2 id=\"" << n << "\">" << n << "</h2>\n<p>" << html_escape(r.description) << "</p>\n";
+  h << "<div class=\"row\">\n";
+  auto fig = [&](const std::string& file, const std::string& caption) {
+    h << "<figure><img src=\"" << n << "/" << file << "\" alt=\"" << n << " " << caption
+      << "\"><figcaption>" << caption << "</figcaption></figure>\n";
+  };
+  fig("compare.png", "neutral | " + r.name);
+  fig("lateral.png", "lateral (subject's right)");
+  fig("mouth.png", "mouth close-up: neutral | " + r.name);
+  fig("heatmap.png", "displacement from rest (mm)");
+  fig("muscles.png", "muscles, coloured by activation");
+  if (a.movies) {
+    h << "<figure><video src=\"" << n << "/" << n
+      << ".mp4\" controls loop muted playsinline width=\"" << a.movie_size << "\"></video>"
+      << "<figcaption>movie (<a href=\"" << n << "/" << n << ".gif\">GIF</a>)</figcaption>"
+      << "</figure>\n";
+  }
+  h << "</div>\n<div class=\"row\">\n";
+  fig("forces.svg", "muscle input and force over time");
+  fig("landmarks.svg", "landmark displacement over time");
+  h << "</div>\n";
+}
+
+// `view3d`: the 3D view's section (view3d_html).
 std::string index_html(const DemoArgs& a, const Tissue& tissue,
                        const std::vector<ExpressionResult>& res,
-                       const std::vector<std::string>& exports, double total_s) {
+                       const std::vector<std::string>& exports, double total_s,
+                       const std::string& view3d) {
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-       "<title>SABiom demo</title>\n<style>\n"
+       "<title>SABiom demo</title>\n<link rel=\"icon\" href=\"data:,\">\n<style>\n"
        "body{font-family:sans-serif;margin:2em;color:#222;max-width:1400px}\n"
        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;"
        "text-align:right}th{background:#eee}td:first-child{text-align:left}\n"
        "img,video{max-width:100%;border:1px solid #ddd}figure{display:inline-block;margin:0 1em "
        "1em 0;vertical-align:top}figcaption{font-size:90%;color:#555}\n"
-       ".row{display:flex;flex-wrap:wrap;gap:1em}\n</style>\n</head>\n<body>\n";
+       ".row{display:flex;flex-wrap:wrap;gap:1em}\n"
+       ".view3d{display:flex;flex-wrap:wrap;gap:1em;align-items:flex-start}"
+       ".view3d canvas{border:1px solid #ddd;max-width:100%;height:auto;touch-action:none}"
+       "#view3d-controls{flex:1;min-width:320px;max-height:480px;overflow-y:auto;font-size:90%}"
+       ".view3d-player{display:flex;gap:.5em;align-items:center;margin-bottom:.5em}"
+       ".view3d-slider{display:grid;grid-template-columns:15em 1fr 3em;gap:.5em;"
+       "align-items:center}\n</style>\n</head>\n<body>\n";
   h << "<h1>SABiom: the paper's four expressions and the open jaw</h1>\n<p>Default face (MediaPipe "
        "canonical "
        "face), subdivision level "
@@ -235,6 +273,7 @@ std::string index_html(const DemoArgs& a, const Tissue& tissue,
   h << "</table>\n<p>Corner angle: the path above lateral in the frontal plane. Asymmetry: "
        "|d_left - mirror(d_right)| at the corners. All figures are also in "
        "<a href=\"summary.json\">summary.json</a>.</p>\n";
+  h << view3d;
   h << "<h2>All expressions</h2>\n<figure><img src=\"grid.png\" alt=\"neutral and the "
        "expressions\"><figcaption>Frontal view: neutral and each expression at its "
        "apex</figcaption></figure>\n<figure><img src=\"grid-mouth.png\" alt=\"mouth close-ups of "
@@ -242,30 +281,7 @@ std::string index_html(const DemoArgs& a, const Tissue& tissue,
        "<figure><img src=\"grid-heatmap.png\" alt=\"the expressions, heat map\">"
        "<figcaption>Displacement from rest at the apex (mm), one colour scale</figcaption>"
        "</figure>\n";
-  for (const auto& r : res) {
-    const std::string n = html_escape(r.name);
-    h << "<h2 id=\"" << n << "\">" << n << "</h2>\n<p>" << html_escape(r.description) << "</p>\n";
-    h << "<div class=\"row\">\n";
-    auto fig = [&](const std::string& file, const std::string& caption) {
-      h << "<figure><img src=\"" << n << "/" << file << "\" alt=\"" << n << " " << caption
-        << "\"><figcaption>" << caption << "</figcaption></figure>\n";
-    };
-    fig("compare.png", "neutral | " + r.name);
-    fig("lateral.png", "lateral (subject's right)");
-    fig("mouth.png", "mouth close-up: neutral | " + r.name);
-    fig("heatmap.png", "displacement from rest (mm)");
-    fig("muscles.png", "muscles, coloured by activation");
-    if (a.movies) {
-      h << "<figure><video src=\"" << n << "/" << n
-        << ".mp4\" controls loop muted playsinline width=\"" << a.movie_size << "\"></video>"
-        << "<figcaption>movie (<a href=\"" << n << "/" << n << ".gif\">GIF</a>)</figcaption>"
-        << "</figure>\n";
-    }
-    h << "</div>\n<div class=\"row\">\n";
-    fig("forces.svg", "muscle input and force over time");
-    fig("landmarks.svg", "landmark displacement over time");
-    h << "</div>\n";
-  }
+  for (const auto& r : res) expression_html(h, a, r);
   h << "<h2>Exports</h2>\n<ul>\n";
   for (const std::string& p : exports) {
     const std::string rel = fs::path(p).filename().string();
@@ -478,6 +494,22 @@ std::vector<std::string> write_exports(const Demo& d, const std::vector<Expressi
   return write_animator_export((d.out / "export").string(), fe);
 }
 
+// The jaw opening per unit weight of each .glb target that opens the jaw: the 3D view moves the
+// lower teeth (their one target is the fully open jaw) by the weighted sum.
+Json jaw_openings(const Demo& d, const std::vector<ExpressionResult>& results) {
+  Json j = Json::object();
+  const int jaw = d.rig.jaw();
+  if (jaw < 0) return j;
+  for (const auto& r : results)
+    if (r.apex_activation[jaw] != 0) j[r.name] = r.apex_activation[jaw];
+  if (!d.a.muscle_targets) return j;
+  for (const TargetSpec& t : all_muscle_targets(d.rig)) {
+    const double opening = t.activation[jaw] - (t.base.empty() ? 0.0 : t.base[jaw]);
+    if (opening != 0) j[t.name] = opening;
+  }
+  return j;
+}
+
 void print_table(const std::vector<ExpressionResult>& results) {
   std::printf("%-10s %9s %9s %9s %9s %9s %9s\n", "expression", "corner R", "corner L", "width %",
               "dz 0", "dz 17", "gap 13-14");
@@ -490,6 +522,9 @@ void print_table(const std::vector<ExpressionResult>& results) {
 int run_demo(const DemoArgs& a) {
   const auto t_start = Clock::now();
   check_args(a);
+  std::string three_warning;
+  const std::optional<ThreeJs> three = find_three(a.three, three_warning);
+  if (!three_warning.empty()) std::cerr << "sabiom: warning: " << three_warning << std::endl;
   std::vector<Expression> exprs;
   for (const std::string& e : a.expressions) exprs.push_back(load_expression(find_expression(e)));
   const fs::path out(a.out);
@@ -513,6 +548,7 @@ int run_demo(const DemoArgs& a) {
   write_grids(d, results);
   progress.advance("grids");
   const std::vector<std::string> exports = write_exports(d, results, apex_sim, stat);
+  if (three) write_view3d_files(out, *three, out / "export" / "face.glb");
   progress.advance("exports");
 
   const double total_s = seconds_since(t_start);
@@ -525,7 +561,8 @@ int run_demo(const DemoArgs& a) {
                   {"expressions", summary_expressions},
                   {"total_s", total_s}};
   write_text(out / "summary.json", summary.dump(2) + "\n");
-  write_text(out / "index.html", index_html(a, *tissue, results, exports, total_s));
+  write_text(out / "index.html", index_html(a, *tissue, results, exports, total_s,
+                                            view3d_html(three, jaw_openings(d, results))));
   progress.advance("index.html");
   print_table(results);
   std::printf("demo done in %.0f s: open %s\n", total_s,
@@ -564,6 +601,9 @@ void add_demo(CLI::App& app, std::function<void(std::function<int()>)> set_run) 
   cmd->add_flag("!--no-muscle-targets", a->muscle_targets,
                 "Skip the single-muscle morph targets of the .glb");
   add_threads_option(*cmd, a->threads);
+  cmd->add_option("--three", a->three,
+                  "The npm package three for the page's 3D view (default: $SABIOM_THREE_DIR, "
+                  "else where scripts/setup.sh installs it)");
   cmd->add_flag("--quiet", a->quiet, "No progress output");
   cmd->callback([=] { set_run([=] { return run_demo(*a); }); });
 }

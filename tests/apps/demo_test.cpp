@@ -250,6 +250,140 @@ void check_threejs() {
   EXPECT_GT(y1 - y0, 2 * img.height() / 5) << "the face fills much of the frame";
 }
 
+// The page's 3D view in headless chromium with WebGL (SwiftShader): `url` loaded once, its
+// screenshot and the view's "sabiom_view: {json}" report. `flags`: more of chromium's. `serve`:
+// the folder to serve over HTTP on a free port of 127.0.0.1 for the run (`url` then names the
+// port as @PORT@).
+struct ViewRun {
+  test::CommandResult r;
+  nlohmann::json report;
+  Image shot;
+};
+
+ViewRun view3d_run(const std::string& url, const std::string& name, const std::string& flags = "",
+                   const fs::path& serve = {}) {
+  const fs::path dir = fs::path(SABIOM_TEST_TMP) / "demo_view3d";
+  const fs::path shot = dir / (name + ".png"), profile = dir / (name + "_profile");
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  fs::remove(shot, ec);
+  fs::remove_all(profile, ec);
+  std::string cmd = shell_quote(chromium()) +
+                    " --headless --no-sandbox --no-first-run --disable-dev-shm-usage "
+                    "--hide-scrollbars --enable-unsafe-swiftshader --use-angle=swiftshader "
+                    "--enable-logging=stderr --v=0 --virtual-time-budget=10000 "
+                    "--window-size=1280,1400 " +
+                    flags + " --user-data-dir=" + shell_quote(profile.string()) +
+                    " --screenshot=" + shell_quote(shot.string()) + " " + shell_quote(url);
+  if (!serve.empty()) {
+    // A static server in the same process as the browser's launcher: it ends with the browser.
+    const std::string py =
+        "import functools,http.server,subprocess,sys,threading\n"
+        "h=functools.partial(http.server.SimpleHTTPRequestHandler,directory=sys.argv[1])\n"
+        "s=http.server.ThreadingHTTPServer(('127.0.0.1',0),h)\n"
+        "threading.Thread(target=s.serve_forever,daemon=True).start()\n"
+        "sys.exit(subprocess.call(sys.argv[2].replace('@PORT@',str(s.server_port)),shell=True))\n";
+    cmd = "python3 -c " + shell_quote(py) + " " + shell_quote(serve.string()) + " " +
+          shell_quote(cmd);
+  }
+  ViewRun v;
+  v.r = run_command(cmd);
+  EXPECT_EQ(v.r.exit_code, 0) << v.r.output();
+  const std::string out = v.r.output();
+  for (const char* bad : {"Uncaught", "ERR_FILE_NOT_FOUND", "Failed to load resource",
+                          "console.error", "cannot start", "code 404"})
+    EXPECT_FALSE(contains(out, bad)) << bad << " in:\n" << out;
+  std::smatch m;
+  if (std::regex_search(out, m, std::regex("sabiom_view: (\\{.*\\})\", source")))
+    v.report = nlohmann::json::parse(m[1].str(), nullptr, false);
+  EXPECT_TRUE(v.report.is_object()) << "no sabiom_view report in:\n" << out;
+  if (fs::exists(shot)) v.shot = read_png(shot.string());
+  EXPECT_GT(v.shot.width(), 0) << out;
+  return v;
+}
+
+// The report lists the .glb's targets by group and its clips, with WebGL on.
+void check_view3d_report(const nlohmann::json& j) {
+  ASSERT_TRUE(j.is_object());
+  EXPECT_TRUE(j.value("webgl", false)) << j.dump();
+  const std::vector<std::string> targets = j.value("targets", std::vector<std::string>{});
+  for (const char* name : {"joy", "kiss", "zygomaticus_major.L", "jaw", "jawOpen", "mouthFunnel"})
+    EXPECT_NE(std::find(targets.begin(), targets.end(), name), targets.end()) << name;
+  EXPECT_EQ(j["groups"].value("Expressions", 0), 2) << j["groups"].dump();
+  EXPECT_GT(j["groups"].value("Muscles", 0), 10) << j["groups"].dump();
+  EXPECT_GT(j["groups"].value("ARKit shapes", 0), 10) << j["groups"].dump();
+  ASSERT_EQ(j["clips"].size(), 2u) << j.dump();
+  EXPECT_EQ(j["clips"][0]["name"], "joy");
+  EXPECT_EQ(j["clips"][1]["name"], "kiss");
+}
+
+// Pixels of `a` and `b` that differ (by more than 24 in the sum of the channels), inside the
+// rectangle [x, x + w) x [y, y + h) and outside it.
+std::pair<long, long> changed_pixels(const Image& a, const Image& b, int x, int y, int w, int h) {
+  long in = 0, out = 0;
+  for (int py = 0; py < a.height(); ++py)
+    for (int px = 0; px < a.width(); ++px) {
+      const Rgba &p = a.at(px, py), &q = b.at(px, py);
+      const int d = std::abs(p.r - q.r) + std::abs(p.g - q.g) + std::abs(p.b - q.b);
+      if (d <= 24) continue;
+      (px >= x && px < x + w && py >= y && py < y + h ? in : out) += 1;
+    }
+  return {in, out};
+}
+
+// The 3D view from file:// without --allow-file-access-from-files (three.js and the .glb come as
+// classic scripts), at rest and with #morph=joy:1, which moves the joy slider by its own input
+// event: the face changes in the canvas and nearly nothing else on the page does. Then once
+// from a static server.
+void check_view3d() {
+  const fs::path& d = demo_dir();
+  ASSERT_TRUE(fs::exists(d / "viewer" / "three-src.js")) << "the demo found no three.js";
+  ASSERT_TRUE(fs::exists(d / "viewer" / "face-glb.js"));
+  const std::string url = "file://" + fs::absolute(d / "index.html").string();
+  const ViewRun rest = view3d_run(url, "rest");
+  const ViewRun joy = view3d_run(url + "#morph=joy:1", "joy");
+  check_view3d_report(rest.report);
+  check_view3d_report(joy.report);
+  EXPECT_TRUE(rest.report["weights"].empty()) << rest.report.dump();
+  EXPECT_EQ(joy.report["applied"].value("joy", 0.0), 1.0) << joy.report.dump();
+  EXPECT_EQ(joy.report["weights"].value("joy", 0.0), 1.0) << joy.report.dump();
+  EXPECT_EQ(joy.report["weights"].size(), 1u) << joy.report.dump();
+  ASSERT_EQ(rest.report["canvas"], joy.report["canvas"]);
+  const std::vector<int> c = rest.report["canvas"];
+  ASSERT_EQ(c.size(), 4u);
+  ASSERT_EQ(rest.shot.width(), joy.shot.width());
+  ASSERT_EQ(rest.shot.height(), joy.shot.height());
+  ASSERT_LE(c[0] + c[2], rest.shot.width()) << "the canvas is in the screenshot";
+  ASSERT_LE(c[1] + c[3], rest.shot.height()) << "the canvas is in the screenshot";
+  // The canvas shows a shaded face: many colours (smooth shading: 8 bits per channel).
+  std::set<std::uint32_t> colours;
+  for (int y = c[1]; y < c[1] + c[3]; ++y)
+    for (int x = c[0]; x < c[0] + c[2]; ++x) {
+      const Rgba& p = rest.shot.at(x, y);
+      colours.insert(static_cast<std::uint32_t>(p.r) << 16 | p.g << 8 | p.b);
+    }
+  const auto [in, out] = changed_pixels(rest.shot, joy.shot, c[0], c[1], c[2], c[3]);
+  const long canvas_area = static_cast<long>(c[2]) * c[3];
+  const long page_area = static_cast<long>(rest.shot.width()) * rest.shot.height() - canvas_area;
+  std::printf(
+      "view3d: canvas %dx%d at (%d, %d), %zu colours; joy:1 changes %ld of its %ld pixels "
+      "(%.2f %%) and %ld of the %ld outside (%.3f %%)\n",
+      c[2], c[3], c[0], c[1], colours.size(), in, canvas_area, 100.0 * in / canvas_area, out,
+      page_area, 100.0 * out / page_area);
+  EXPECT_GT(colours.size(), 300u) << "a shaded face in the canvas";
+  EXPECT_GT(in, canvas_area / 100) << "joy at weight 1 changes the face";
+  // Outside the canvas only the joy slider's row changes.
+  EXPECT_LT(out, page_area / 200) << "the rest of the page stays the same";
+  // From a static server (python3's http.server), as a page on the web is opened.
+  const ViewRun served =
+      view3d_run("http://127.0.0.1:@PORT@/index.html#morph=kiss:0.5", "served", "", d);
+  check_view3d_report(served.report);
+  EXPECT_EQ(served.report["weights"].value("kiss", 0.0), 0.5) << served.report.dump();
+  // Without WebGL: a message on the page and a report, no error.
+  const ViewRun off = view3d_run(url + "#morph=joy:1", "off", "--disable-3d-apis");
+  EXPECT_FALSE(off.report.value("webgl", true)) << off.report.dump();
+}
+
 TEST(Demo, MainJobWritesEverythingAndItsPageLoadsInChromium) {
   {
     SCOPED_TRACE("files");
@@ -276,6 +410,10 @@ TEST(Demo, MainJobWritesEverythingAndItsPageLoadsInChromium) {
     {
       SCOPED_TRACE("three.js");
       check_threejs();
+    }
+    {
+      SCOPED_TRACE("3D view");
+      check_view3d();
     }
   }
 }
