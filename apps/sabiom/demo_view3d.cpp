@@ -100,8 +100,8 @@ std::optional<ThreeJs> find_three(const std::string& option, std::string& warnin
                            : fs::path(home ? home : "") / ".cache/sabiom/npm/node_modules/three";
   if (const std::string m = missing_three_file(dir); !m.empty()) {
     warning = "three.js not found (" + m + (from_env ? ", from SABIOM_THREE_DIR" : "") +
-              "): index.html gets no 3D view; scripts/setup.sh install puts three.js there, or "
-              "pass --three DIR";
+              "): index.html gets no 3D view; install it with scripts/setup.sh install, or pass "
+              "--three DIR";
     return std::nullopt;
   }
   return three_at(dir);

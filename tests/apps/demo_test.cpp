@@ -418,6 +418,28 @@ TEST(Demo, MainJobWritesEverythingAndItsPageLoadsInChromium) {
   }
 }
 
+// Without three.js the demo still succeeds: one warning line, and the page's 3D view section
+// says how to get three.js and refers to no viewer file.
+TEST(Demo, WithoutThreeJsItWarnsAndThePageSaysHowToGetIt) {
+  const fs::path d = fs::path(SABIOM_TEST_TMP) / "demo_no_three";
+  std::error_code ec;
+  fs::remove_all(d, ec);
+  const auto r = run_command(
+      "SABIOM_THREE_DIR=" + shell_quote((d / "no_three").string()) + " " +
+      cli("demo --subdivide 0 --expressions joy --size 64 --fps 5 --dt 0.05 --no-movies "
+          "--no-muscle-targets --quiet --out " +
+          shell_quote(d.string())));
+  ASSERT_EQ(r.exit_code, 0) << r.output();
+  EXPECT_TRUE(contains(r.err, "sabiom: warning: three.js not found (" +
+                                  (d / "no_three" / "build" / "three.module.min.js").string()))
+      << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  const std::string html = read_file(d / "index.html");
+  EXPECT_TRUE(contains(html, "The 3D view needs three.js")) << html;
+  EXPECT_FALSE(contains(html, "viewer/")) << html;
+  EXPECT_FALSE(fs::exists(d / "viewer"));
+}
+
 TEST(Demo, BadArgumentsGiveClearErrors) {
   auto r = run_command(cli("demo --expressions nosuch --out " +
                            shell_quote((fs::path(SABIOM_TEST_TMP) / "demo_bad").string())));
@@ -427,6 +449,10 @@ TEST(Demo, BadArgumentsGiveClearErrors) {
                       shell_quote((fs::path(SABIOM_TEST_TMP) / "demo_bad").string())));
   EXPECT_EQ(r.exit_code, 1) << r.output();
   EXPECT_TRUE(contains(r.output(), "--size")) << r.output();
+  r = run_command(cli("demo --three /no/such --out " +
+                      shell_quote((fs::path(SABIOM_TEST_TMP) / "demo_bad").string())));
+  EXPECT_EQ(r.exit_code, 1) << r.output();
+  EXPECT_TRUE(contains(r.output(), "/no/such/build/three.module.min.js")) << r.output();
 }
 
 }  // namespace
