@@ -9,11 +9,14 @@
 //                           [--max-activation A (1): the ramps' targets lie in [0, A]]
 //                           [--steps N: stop after N steps instead (the same steps as any run
 //                            of that seed, to replay one that failed)]
+//                           [--save-blowup FILE: the state before the first blow-up and the
+//                            activations of its step, to study it (write_soak_state below)]
 #include <sys/resource.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
@@ -77,14 +80,42 @@ struct SoakOptions {
   unsigned seed = 1;
   int level = 1;
   double max_activation = 1;
-  long steps = 0;  // 0: run for `minutes`
+  long steps = 0;           // 0: run for `minutes`
+  std::string save_blowup;  // empty: not saved
 };
+
+// The state before a failed step and that step's activations, as raw host-order values: "SABSOAK1",
+// then int64 counts and doubles: 3N, x, v, muscles, (force, rate) per muscle, time, step,
+// channels, activations.
+void write_soak_state(const std::string& path, const State& s, const std::vector<double>& act) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) throw Error(path + ": cannot open for writing");
+  auto put_count = [&](std::size_t n) {
+    const std::int64_t v = static_cast<std::int64_t>(n);
+    std::fwrite(&v, sizeof v, 1, f);
+  };
+  auto put = [&](const double* d, std::size_t n) { std::fwrite(d, sizeof(double), n, f); };
+  std::fwrite("SABSOAK1", 1, 8, f);
+  put_count(static_cast<std::size_t>(s.x.size()));
+  put(s.x.data(), static_cast<std::size_t>(s.x.size()));
+  put(s.v.data(), static_cast<std::size_t>(s.v.size()));
+  put_count(s.muscle.size());
+  for (const MuscleForceState& m : s.muscle) {
+    put(&m.force_n, 1);
+    put(&m.rate_n_per_s, 1);
+  }
+  put(&s.time_s, 1);
+  put_count(static_cast<std::size_t>(s.step));
+  put_count(act.size());
+  put(act.data(), act.size());
+  if (std::fclose(f) != 0) throw Error(path + ": cannot write");
+}
 
 // False (after the usage line) on a bad command line.
 bool parse_args(int argc, char** argv, SoakOptions& o) {
   const char* usage =
       "usage: sabiom_soak [--minutes M] [--seed S] [--level L] [--max-activation A] [--steps "
-      "N]\n";
+      "N] [--save-blowup FILE]\n";
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string opt = argv[a];
     if (opt == "--minutes") {
@@ -97,6 +128,8 @@ bool parse_args(int argc, char** argv, SoakOptions& o) {
       o.max_activation = std::atof(argv[a + 1]);
     } else if (opt == "--steps") {
       o.steps = std::atol(argv[a + 1]);
+    } else if (opt == "--save-blowup") {
+      o.save_blowup = argv[a + 1];
     } else {
       std::fprintf(stderr, "%s", usage);
       return false;
@@ -181,9 +214,14 @@ class Soak {
     const double t = static_cast<double>(s_.steps) * dt;
     for (std::size_t k = 0; k < names_.size(); ++k) act_[k] = tracks_[k].at(t);
     StepStats st;
+    const State before = o_.save_blowup.empty() || s_.blowups > 0 ? State{} : state_;
     try {
       st = sim_->step(state_, make_controls(rig_, act_));
     } catch (const SimulationError& e) {
+      if (!o_.save_blowup.empty() && s_.blowups == 0) {
+        write_soak_state(o_.save_blowup, before, act_);
+        std::printf("the state before it and its activations: %s\n", o_.save_blowup.c_str());
+      }
       blowup(e, t);
       return Outcome::BlowUp;
     }

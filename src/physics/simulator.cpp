@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <mutex>
+#include <optional>
 #include <sabiom/physics/forces.hpp>
 #include <sabiom/physics/simulator.hpp>
 #include <sstream>
@@ -328,28 +329,24 @@ void zero_fixed(const Model& m, Eigen::VectorXd& r) {
     if (t.fixed[i]) r.segment<3>(3 * i).setZero();
 }
 
-void check_state(const Model& m, const State& prev, const State& s, double& acc) {
-  Timer timer(acc);
+// What makes a state a blow-up: the node and what it did.
+struct StateFailure {
+  int node = -1;
+  std::string what;
+};
+
+// The first check that state `s` fails (non-finite, beyond DynamicsOptions::max_displacement_m
+// from its rest anchor, kinetic energy beyond max_kinetic_energy_j), or nothing.
+std::optional<StateFailure> find_failure(const Model& m, const State& s) {
   const Tissue& t = m.tissue();
   const DynamicsOptions& o = m.options();
-  auto fail = [&](int node, const std::string& what) {
-    std::ostringstream msg;
-    msg << "simulation blew up at step " << s.step << " (t = " << s.time_s << " s): node " << node
-        << " (" << surface_name(node / t.n) << " vertex " << node % t.n << ") " << what
-        << "; the last good state (t = " << prev.time_s << " s) is kept. Remedy: a smaller time "
-        << "step (now " << o.time_step_s << " s)"
-        << (o.integrator == Integrator::SymplecticEuler || o.integrator == Integrator::RK4
-                ? " or the implicit integrator (backward-euler)"
-                : ", smaller loads, or the tangent system matrix");
-    throw SimulationError(msg.str(), s.step, s.time_s, node);
-  };
   double ke = 0;
   int worst = -1;
   double worst_d = 0;
   for (int i = 0; i < t.num_nodes(); ++i) {
     const Vec3 p = s.x.segment<3>(3 * i), v = s.v.segment<3>(3 * i);
-    if (!p.allFinite()) fail(i, "has a non-finite position");
-    if (!v.allFinite()) fail(i, "has a non-finite velocity");
+    if (!p.allFinite()) return StateFailure{i, "has a non-finite position"};
+    if (!v.allFinite()) return StateFailure{i, "has a non-finite velocity"};
     const double d = (p - rest_anchor(m, s.x, i)).norm();  // the jaw's nodes from the jaw's rest
     if (d > worst_d) {
       worst_d = d;
@@ -361,7 +358,7 @@ void check_state(const Model& m, const State& prev, const State& s, double& acc)
     std::ostringstream w;
     w << "moved " << worst_d * 1e3 << " mm from rest (limit " << o.max_displacement_m * 1e3
       << " mm)";
-    fail(worst, w.str());
+    return StateFailure{worst, w.str()};
   }
   if (ke > o.max_kinetic_energy_j) {
     int fastest = 0;
@@ -376,8 +373,27 @@ void check_state(const Model& m, const State& prev, const State& s, double& acc)
     std::ostringstream w;
     w << "is the fastest (" << vmax << " m/s) with the kinetic energy at " << ke << " J (limit "
       << o.max_kinetic_energy_j << " J: runaway energy)";
-    fail(fastest, w.str());
+    return StateFailure{fastest, w.str()};
   }
+  return std::nullopt;
+}
+
+// Throws SimulationError, with where and when and the remedies, when `s` fails find_failure.
+void check_state(const Model& m, const State& prev, const State& s, double& acc) {
+  Timer timer(acc);
+  const std::optional<StateFailure> f = find_failure(m, s);
+  if (!f) return;
+  const Tissue& t = m.tissue();
+  const DynamicsOptions& o = m.options();
+  std::ostringstream msg;
+  msg << "simulation blew up at step " << s.step << " (t = " << s.time_s << " s): node " << f->node
+      << " (" << surface_name(f->node / t.n) << " vertex " << f->node % t.n << ") " << f->what
+      << "; the last good state (t = " << prev.time_s << " s) is kept. Remedy: a smaller time "
+      << "step (now " << o.time_step_s << " s)"
+      << (o.integrator == Integrator::SymplecticEuler || o.integrator == Integrator::RK4
+              ? " or the implicit integrator (backward-euler)"
+              : ", smaller loads, or the tangent system matrix");
+  throw SimulationError(msg.str(), s.step, s.time_s, f->node);
 }
 
 // Throws sabiom::Error for controls that do not fit the model or are not finite.
@@ -495,16 +511,18 @@ StepStats Simulator::explicit_step(const State& state, State& next, const Contro
 }
 
 // Backward Euler from `state` to `next`: the incremental potential minimised. A constant-matrix
-// step that ends far from its equilibrium is solved again with the tangent matrix: its error would
-// otherwise enter the next step's start through the velocity, and under sustained fast loading
-// grow step by step into a blow-up.
+// step that ends far from its equilibrium, or in a state that fails the blow-up checks, is
+// solved again with the tangent matrix: its error would otherwise enter the next step's start
+// through the velocity, and under sustained fast loading grow step by step into a blow-up; the
+// checks then judge the exact Newton step, which alone can be reported as one.
 StepStats Simulator::implicit_step(const State& state, State& next, const std::vector<double>& F1) {
   const DynamicsOptions& o = model_->options();
   const double h = o.time_step_s;
   const Eigen::VectorXd x_start = next.x;
   StepStats stats = minimize(state, next, F1, h, true);
   const double redo_n = o.tangent_fallback_residual_n;
-  if (o.system_matrix == SystemMatrix::Constant && redo_n > 0 && stats.residual_n > redo_n) {
+  if (o.system_matrix == SystemMatrix::Constant && redo_n > 0 &&
+      (stats.residual_n > redo_n || find_failure(*model_, next))) {
     next.x = x_start;
     const StepStats constant_try = stats;
     stats = minimize(state, next, F1, h, true, true);

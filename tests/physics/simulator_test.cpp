@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -19,6 +20,7 @@
 #include <sabiom/io/face_io.hpp>
 #include <sabiom/physics/forces.hpp>
 #include <sabiom/physics/simulator.hpp>
+#include <sabiom/rig/rig.hpp>
 #include <sabiom/tissue/tissue.hpp>
 #include <string>
 #include <vector>
@@ -931,6 +933,78 @@ TEST(FaceFailures, NonFinitePositionThrowsNamingStepTimeNodeAndRemedy) {
     EXPECT_EQ(state_hash(s), state_hash(before)) << to_string(in) << ": the state changed";
     EXPECT_EQ(s.step, before.step);
   }
+}
+
+// The state and activations of a soak step written by `sabiom_soak --save-blowup` (bench/soak.cpp,
+// write_soak_state: "SABSOAK1", then int64 counts and raw doubles).
+struct SoakState {
+  State state;
+  std::vector<double> activations;
+};
+SoakState read_soak_state(const std::string& path, const Model& m) {
+  std::ifstream in(path, std::ios::binary);
+  EXPECT_TRUE(in) << path;
+  char magic[8] = {};
+  in.read(magic, 8);
+  EXPECT_EQ(std::string(magic, 8), "SABSOAK1") << path;
+  auto count = [&] {
+    std::int64_t n = 0;
+    in.read(reinterpret_cast<char*>(&n), sizeof n);
+    return static_cast<std::size_t>(n);
+  };
+  auto doubles = [&](double* d, std::size_t n) {
+    in.read(reinterpret_cast<char*>(d), static_cast<std::streamsize>(n * sizeof(double)));
+  };
+  SoakState r;
+  const std::size_t n = count();
+  EXPECT_EQ(n, static_cast<std::size_t>(3 * m.num_nodes())) << path << ": another tissue's state";
+  r.state.x.resize(static_cast<Eigen::Index>(n));
+  r.state.v.resize(static_cast<Eigen::Index>(n));
+  doubles(r.state.x.data(), n);
+  doubles(r.state.v.data(), n);
+  r.state.muscle.resize(count());
+  for (MuscleForceState& mu : r.state.muscle) {
+    doubles(&mu.force_n, 1);
+    doubles(&mu.rate_n_per_s, 1);
+  }
+  doubles(&r.state.time_s, 1);
+  r.state.step = static_cast<std::int64_t>(count());
+  r.activations.resize(count());
+  doubles(r.activations.data(), r.activations.size());
+  EXPECT_TRUE(in) << path << ": truncated";
+  return r;
+}
+
+// The soak's step 851 of seed 1 (level 1, every muscle, the jaw at 0.88): after a run of
+// unconverged constant-matrix steps a deep upper-lip node slides 24 mm along the teeth at 2 m/s,
+// and the constant-matrix step carries it 58 mm from rest, a blow-up. Redone with the tangent
+// matrix the step comes back within a few mm, so a constant step that fails the blow-up checks is
+// redone before it is reported. (The state: `sabiom_soak --seed 1 --steps 852 --save-blowup F`.)
+TEST(FaceFailures, AConstantStepThatFailsTheChecksIsRedoneWithTheTangentMatrix) {
+  if (test::sanitizer_build()) GTEST_SKIP() << "level 1 tangent solves are slow under sanitizers";
+  const test::FaceRig f = test::face_rig(1);
+  const SoakState saved = read_soak_state(
+      std::string(SABIOM_SOURCE_DIR) + "/tests/data/soak/seed1_step850.state", *f.model);
+  ASSERT_FALSE(HasFailure());
+  ASSERT_EQ(saved.activations.size(), f.rig.names().size());
+  const Controls controls = make_controls(f.rig, saved.activations);
+  DynamicsOptions no_redo = f.model->options();
+  no_redo.tangent_fallback_residual_n = 0;
+  {
+    Simulator sim(std::make_shared<Model>(f.tissue, f.rig.loads(), no_redo, f.rig.teeth));
+    State s = saved.state;
+    EXPECT_THROW(sim.step(s, controls), SimulationError) << "the saved step no longer blows up";
+  }
+  Simulator sim(f.model);
+  State s = saved.state;
+  const StepStats st = sim.step(s, controls);
+  EXPECT_TRUE(st.tangent_redo);
+  double worst = 0;
+  for (int i = 0; i < f.model->num_nodes(); ++i)
+    worst = std::max(worst, (Vec3(s.x.segment<3>(3 * i)) - rest_anchor(*f.model, s.x, i)).norm());
+  std::printf("    step %lld redone with the tangent matrix: largest distance from rest %.1f mm\n",
+              static_cast<long long>(s.step), 1e3 * worst);
+  EXPECT_LT(worst, f.model->options().max_displacement_m);
 }
 
 TEST(FaceFailures, NonFiniteMuscleInputIsRejectedAndKeepsTheState) {
