@@ -671,38 +671,25 @@ struct PairConstraints {
 // to within the curvature of the teeth's arch, relinearised away.
 constexpr double kPairOnBoneM = 1e-9;
 
-// Pair k's position constraints linearised at x: the seam (x_u - x_l) . n >= 0 and, where the
-// skull is on, each node's height above the bone or teeth beneath it.
-PairConstraints pair_positions(const Model& m, const Eigen::VectorXd& x, std::size_t k) {
+// Pair k's constraints at x: on its positions (v null), linearised at x, the seam
+// (x_u - x_l) . n >= 0 and, where the skull is on, each node's height above the bone or teeth
+// beneath it; on its velocities v, that the seam does not close and that a node on the bone does
+// not move into it.
+PairConstraints pair_constraints(const Model& m, const Eigen::VectorXd& x, const Eigen::VectorXd* v,
+                                 std::size_t k) {
   const auto [u, l] = m.lip_pairs[k];
   const Vec3& n = m.lip_normal[k];
+  const Eigen::VectorXd& y = v ? *v : x;  // what is constrained
   PairConstraints c;
-  c.add(n, -n, (node(x, u) - node(x, l)).dot(n));
+  c.add(n, -n, (node(y, u) - node(y, l)).dot(n));
   const Vec3 zero = Vec3::Zero();
   for (const int i : {u, l}) {
     if (!m.options().skull || !m.has_skull[i]) continue;
     Vec3 p, nb;
     bone_plane(m, x, i, p, nb);
-    c.add(i == u ? nb : zero, i == u ? zero : nb, (node(x, i) - p).dot(nb));
-  }
-  return c;
-}
-
-// Pair k's velocity constraints at x: the seam does not close, and a node on the bone does not
-// move into it.
-PairConstraints pair_velocities(const Model& m, const Eigen::VectorXd& x, const Eigen::VectorXd& v,
-                                std::size_t k) {
-  const auto [u, l] = m.lip_pairs[k];
-  const Vec3& n = m.lip_normal[k];
-  PairConstraints c;
-  c.add(n, -n, (node(v, u) - node(v, l)).dot(n));
-  const Vec3 zero = Vec3::Zero();
-  for (const int i : {u, l}) {
-    if (!m.options().skull || !m.has_skull[i]) continue;
-    Vec3 p, nb;
-    bone_plane(m, x, i, p, nb);
-    if ((node(x, i) - p).dot(nb) > kPairOnBoneM) continue;
-    c.add(i == u ? nb : zero, i == u ? zero : nb, node(v, i).dot(nb));
+    const double h = (node(x, i) - p).dot(nb);
+    if (v && h > kPairOnBoneM) continue;
+    c.add(i == u ? nb : zero, i == u ? zero : nb, v ? node(*v, i).dot(nb) : h);
   }
   return c;
 }
@@ -767,14 +754,14 @@ bool separate_lip_pair(const Model& m, Eigen::VectorXd& x, Eigen::VectorXd* v, s
   };
   Eigen::Matrix<double, 6, 1> d;
   for (int round = 0; round < 4; ++round) {
-    const PairConstraints c = pair_positions(m, x, k);
+    const PairConstraints c = pair_constraints(m, x, nullptr, k);
     if (c.holds(Eigen::Matrix<double, 6, 1>::Zero(), 0)) break;
     const bool joint = pair_change(c, wu, wl, d);
     apply(x, joint ? d : seam_change(c, wu, wl));
     if (!joint) break;
   }
   if (!v) return true;
-  const PairConstraints c = pair_velocities(m, x, *v, k);
+  const PairConstraints c = pair_constraints(m, x, v, k);
   if (!c.holds(Eigen::Matrix<double, 6, 1>::Zero(), 0))
     apply(*v, pair_change(c, wu, wl, d) ? d : seam_change(c, wu, wl));
   return true;
