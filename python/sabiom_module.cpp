@@ -1,11 +1,12 @@
-// The Python module `sabiom` (pybind11): faces, tissue, rig, expressions, the simulator, the
-// measures, renders, exports and the photograph fit (docs/PYTHON.md).
+// The Python module `sabiom` (pybind11): faces, the options structs, tissue, rig, expressions,
+// the simulator and playback, the measures, renders, exports and the photograph fit
+// (docs/PYTHON.md).
 //
 // Arrays: positions are float64 (N, 3) numpy arrays and images uint8 (H, W, 4); those that live
 // in a C++ object (Tissue.rest, State.x, State.v, Face.positions, rendered images) are views
 // into it without a copy, keeping the object alive. Errors: sabiom::Error is sabiom.Error (a
 // RuntimeError) and SimulationError is sabiom.SimulationError (a subclass), with the library's
-// message. The long calls (tissue, step, static solves, renders, the fit) release the GIL.
+// message. The long calls (tissue, step, static solves, play, renders, the fit) release the GIL.
 #include <pybind11/functional.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -13,6 +14,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <sabiom/analysis/fit.hpp>
@@ -33,6 +35,7 @@
 #include <sabiom/tissue/face.hpp>
 #include <sabiom/tissue/tissue.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace py = pybind11;
@@ -141,14 +144,18 @@ struct PySimulator {
   }
 };
 
-DynamicsOptions dynamics(const std::string& integrator, double time_step_s, double tolerance_n,
-                         int max_iterations, int threads) {
-  DynamicsOptions o;
-  o.integrator = parse_integrator(integrator);
-  o.time_step_s = time_step_s;
-  o.newton_tolerance_n = tolerance_n;
-  o.newton_max_iterations = max_iterations;
-  o.threads = threads;
+// The Simulator's options: `options` (or the defaults) with the keywords given overriding its
+// fields, so that the keywords of before DynamicsOptions keep their meaning.
+DynamicsOptions dynamics(std::optional<DynamicsOptions> options,
+                         const std::optional<std::string>& integrator,
+                         std::optional<double> time_step_s, std::optional<double> tolerance_n,
+                         std::optional<int> max_iterations, std::optional<int> threads) {
+  DynamicsOptions o = options.value_or(DynamicsOptions{});
+  if (integrator) o.integrator = parse_integrator(*integrator);
+  if (time_step_s) o.time_step_s = *time_step_s;
+  if (tolerance_n) o.newton_tolerance_n = *tolerance_n;
+  if (max_iterations) o.newton_max_iterations = *max_iterations;
+  if (threads) o.threads = *threads;
   return o;
 }
 
@@ -177,6 +184,295 @@ py::dict measures_dict(const ApexMeasures& m) {
   d["corner_asymmetry_mm"] = m.corner_asymmetry_mm;
   d["max_asymmetry_mm"] = m.max_asymmetry_mm;
   return d;
+}
+
+// The string names of an enum's values, as the CLI and the module's keywords take them.
+template <class E>
+using Choices = std::vector<std::pair<E, std::string>>;
+
+template <class E>
+std::string choice_name(const Choices<E>& choices, E value) {
+  for (const auto& [v, name] : choices)
+    if (v == value) return name;
+  return "?";
+}
+
+// "a, b or c": the names for a message.
+template <class E>
+std::string choice_list(const Choices<E>& choices) {
+  std::string s;
+  for (std::size_t i = 0; i < choices.size(); ++i)
+    s += (i == 0 ? "" : i + 1 == choices.size() ? " or " : ", ") + choices[i].second;
+  return s;
+}
+
+template <class E>
+E parse_choice(const Choices<E>& choices, const std::string& where, const std::string& name) {
+  for (const auto& [v, n] : choices)
+    if (n == name) return v;
+  throw Error(where + ": unknown value '" + name + "' (choose " + choice_list(choices) + ")");
+}
+
+Choices<Integrator> integrator_choices() {
+  Choices<Integrator> c;
+  for (Integrator i : {Integrator::SymplecticEuler, Integrator::RK4, Integrator::BackwardEuler,
+                       Integrator::Static})
+    c.emplace_back(i, to_string(i));
+  return c;
+}
+
+// The Python class of an options struct: every field read-write by name, a keyword constructor
+// (an unknown keyword is a TypeError naming it), __repr__ with the fields that differ from the
+// defaults, __eq__, copy(), and the class attributes `fields` (the names in order) and `choices`
+// (the names each enum field takes). Enum fields are strings, as the module's keywords are.
+template <class T>
+class OptionsClass {
+ public:
+  OptionsClass(py::module_& m, const char* name, const char* doc)
+      : name_(name), cls_(m, name, doc), fields_(std::make_shared<std::vector<Field>>()) {}
+
+  template <class F>
+  OptionsClass& field(const char* name, F T::*member, const char* doc) {
+    cls_.def_readwrite(name, member, doc);
+    fields_->push_back({name, [member](const T& t) { return py::cast(t.*member); },
+                        [member](T& t, py::handle v) { t.*member = v.cast<F>(); }});
+    return *this;
+  }
+
+  template <class E>
+  OptionsClass& choice(const char* name, E T::*member, const Choices<E>& choices,
+                       const std::string& doc) {
+    const std::string where = name_ + "." + name;
+    const auto get = [member, choices](const T& t) {
+      return py::cast(choice_name(choices, t.*member));
+    };
+    const auto set = [member, choices, where](T& t, const std::string& v) {
+      t.*member = parse_choice(choices, where, v);
+    };
+    cls_.def_property(name, get, set, (doc + " (" + choice_list(choices) + ")").c_str());
+    py::list names;
+    for (const auto& c : choices) names.append(c.second);
+    choices_[name] = py::tuple(names);
+    fields_->push_back({name, get, [set](T& t, py::handle v) { set(t, v.cast<std::string>()); }});
+    return *this;
+  }
+
+  // The constructor and the methods over all fields; call after the last field.
+  void finish() {
+    const auto fields = fields_;
+    const std::string name = name_;
+    cls_.def(py::init([fields, name](const py::kwargs& kw) {
+               T t{};
+               for (const auto& [key, value] : kw) set(*fields, name, t, py::str(key), value);
+               return t;
+             }),
+             "The defaults, with the fields given as keywords");
+    cls_.def("__repr__", [fields, name](const T& t) {
+      const T defaults{};
+      std::string s;
+      for (const Field& f : *fields) {
+        const py::object v = f.get(t);
+        if (v.equal(f.get(defaults))) continue;
+        s += (s.empty() ? "" : ", ") + f.name + "=" + std::string(py::repr(v));
+      }
+      return name + "(" + s + ")";
+    });
+    cls_.def("__eq__", [fields](const T& a, const T& b) {
+      return std::all_of(fields->begin(), fields->end(),
+                         [&](const Field& f) { return f.get(a).equal(f.get(b)); });
+    });
+    cls_.def("copy", [](const T& t) { return T(t); });
+    py::list names;
+    for (const Field& f : *fields) names.append(f.name);
+    cls_.attr("fields") = py::tuple(names);
+    cls_.attr("choices") = choices_;
+  }
+
+ private:
+  struct Field {
+    std::string name;
+    std::function<py::object(const T&)> get;
+    std::function<void(T&, py::handle)> set;
+  };
+
+  static void set(const std::vector<Field>& fields, const std::string& name, T& t,
+                  const std::string& key, py::handle value) {
+    for (const Field& f : fields) {
+      if (f.name != key) continue;
+      try {
+        f.set(t, value);
+      } catch (const py::cast_error&) {
+        throw py::type_error(name + "(): " + key + " cannot be a " +
+                             std::string(py::str(value.attr("__class__").attr("__name__"))));
+      }
+      return;
+    }
+    throw py::type_error(name + "() got an unexpected keyword argument '" + key + "'");
+  }
+
+  std::string name_;
+  py::class_<T> cls_;
+  std::shared_ptr<std::vector<Field>> fields_;
+  py::dict choices_;
+};
+
+// DynamicsOptions: the integrator and the material terms of the force model.
+void dynamics_material_fields(OptionsClass<DynamicsOptions>& c) {
+  using O = DynamicsOptions;
+  c.choice("integrator", &O::integrator, integrator_choices(), "The time integrator")
+      .field("time_step_s", &O::time_step_s, "Time step [s]")
+      .choice("spring_law", &O::spring_law,
+              Choices<SpringLaw>{{SpringLaw::Linear, "linear"}, {SpringLaw::Biphasic, "biphasic"}},
+              "Spring law: linear g = c (l - l0), or biphasic (stiffer beyond a strain)")
+      .field("biphasic_strain", &O::biphasic_strain, "Strain where the stiffness rises [-]")
+      .field("biphasic_factor", &O::biphasic_factor, "Stiffness multiplier beyond it [-]")
+      .choice("volume_form", &O::volume_form,
+              Choices<VolumeForm>{{VolumeForm::Gradient, "gradient"}, {VolumeForm::Paper, "paper"}},
+              "Volume preservation force: the energy's gradient (conservative) or the paper's "
+              "k1 (V - V0) n_i (not conservative, slower to converge)")
+      .field("volume_fat", &O::volume_fat, "Volume preservation in the fat layer")
+      .field("volume_muscle", &O::volume_muscle, "Volume preservation in the muscle layer")
+      .field("volume_modulus_pa", &O::volume_modulus_pa,
+             "k1 = this x A / (3 V0) per prism: a pressure times area share [Pa]")
+      .field("shape_modulus_pa", &O::shape_modulus_pa, "k2 = this x V0^(1/3) / 6 [Pa]")
+      .field("restoration_per_kg", &O::restoration_per_kg,
+             "Restoration k_h = this x nodal mass [N/m/kg = 1/s^2]")
+      .field("mass_damping_per_s", &O::mass_damping_per_s, "Damping gamma = this x mass [1/s]")
+      .field("stiffness_damping_s", &O::stiffness_damping_s, "Rayleigh stiffness damping [s]");
+}
+
+// DynamicsOptions: the skull, teeth and lip contacts and the fibres' force-length curve.
+void dynamics_contact_fields(OptionsClass<DynamicsOptions>& c) {
+  using O = DynamicsOptions;
+  c.field("skull", &O::skull, "Non-penetration of the skull")
+      .field("teeth", &O::teeth, "The lips rest on the teeth, when the model has them")
+      .field("lip_contact", &O::lip_contact, "Seam pairs may part but not cross")
+      .field("lip_contact_factor", &O::lip_contact_factor,
+             "Lip penalty / mean skin spring stiffness at the pair [-]")
+      .field("lip_tie_factor", &O::lip_tie_factor,
+             "Tie of each seam pair across its contact normal / mean skin spring stiffness at "
+             "the pair [-] (0: off)")
+      .field("lip_tie_release_m", &O::lip_tie_release_m,
+             "The tie fades to zero as the pair's gap along its normal grows to this [m] "
+             "(0: the tie always holds)")
+      .field("lip_bending_factor", &O::lip_bending_factor,
+             "Red-lip bending stiffness / mean edge spring stiffness at the vertex [-] (0: off)")
+      .field("lip_bending_corner_radius_m", &O::lip_bending_corner_radius_m,
+             "No bending stencils within this distance of the inner mouth corners [m]")
+      .field("fibre_active_range", &O::fibre_active_range,
+             "Fibre segments: tension falls as 1 - ((1 - s) / w)^2 with the stretch s, to none "
+             "below s = 1 - w, w this [-] (0: constant tension)")
+      .field("skull_contact_factor", &O::skull_contact_factor,
+             "Implicit skull penalty / node's spring stiffness [-]");
+}
+
+// DynamicsOptions: the implicit solver, blow-up detection and threads.
+void dynamics_solver_fields(OptionsClass<DynamicsOptions>& c) {
+  using O = DynamicsOptions;
+  c.choice("system_matrix", &O::system_matrix,
+           Choices<SystemMatrix>{{SystemMatrix::Constant, "constant"},
+                                 {SystemMatrix::Tangent, "tangent"}},
+           "Newton's matrix: the rest-shape matrix factorised once, or the tangent matrix")
+      .choice("solve_precision", &O::solve_precision,
+              Choices<SolvePrecision>{{SolvePrecision::Single, "single"},
+                                      {SolvePrecision::Double, "double"}},
+              "Arithmetic of the constant matrix's back-substitutions")
+      .field("newton_tolerance_n", &O::newton_tolerance_n,
+             "Newton stops when the largest residual force is below this [N]")
+      .field("newton_step_tolerance_m", &O::newton_step_tolerance_m,
+             "... or when the largest node displacement of a step is below this [m] (0: off)")
+      .field("newton_max_iterations", &O::newton_max_iterations, "Newton iterations at most")
+      .field("constant_max_iterations", &O::constant_max_iterations,
+             "Iterations per step at most with the constant matrix")
+      .field("tangent_fallback_residual_n", &O::tangent_fallback_residual_n,
+             "A constant-matrix step ending above this residual is solved again with the tangent "
+             "matrix [N] (0: never)")
+      .field("anderson_history", &O::anderson_history,
+             "Past iterates combined by Anderson acceleration with the constant matrix (0: off)")
+      .field("contact_cache_bytes", &O::contact_cache_bytes,
+             "Memory of the kept contact vectors with the constant matrix [bytes]")
+      .field("max_displacement_m", &O::max_displacement_m,
+             "Blow-up detection: largest displacement from rest [m]")
+      .field("max_kinetic_energy_j", &O::max_kinetic_energy_j,
+             "Blow-up detection: largest kinetic energy [J]")
+      .field("threads", &O::threads, "Threads of the force loops (0: all cores)");
+}
+
+void bind_dynamics_options(py::module_& m) {
+  OptionsClass<DynamicsOptions> c(
+      m, "DynamicsOptions",
+      "The simulation model's parameters (include/sabiom/physics/model.hpp), checked when a "
+      "Simulator or play() uses them");
+  dynamics_material_fields(c);
+  dynamics_contact_fields(c);
+  dynamics_solver_fields(c);
+  c.finish();
+}
+
+// TissueOptions with RetainingLigament and DepthTarget, its list fields.
+void bind_tissue_parts(py::module_& m) {
+  using L = RetainingLigament;
+  OptionsClass<L>(m, "RetainingLigament", "A retaining ligament: superficial layers tied to bone")
+      .field("name", &L::name, "Its name")
+      .field("landmarks", &L::landmarks,
+             "Its centre is the mean rest skin position of these (vertex indices or names)")
+      .field("radius_m", &L::radius_m, "The tie fades from full at the centre to none here [m]")
+      .field("mirrored", &L::mirrored, "A second ligament at the x-reflected centre")
+      .finish();
+  OptionsClass<DepthTarget>(m, "DepthTarget", "A tissue depth (skin to bone) at a landmark")
+      .field("landmark", &DepthTarget::landmark, "The landmark's name")
+      .field("depth_m", &DepthTarget::depth_m, "Depth [m]")
+      .finish();
+}
+
+void tissue_layer_fields(OptionsClass<TissueOptions>& c) {
+  using O = TissueOptions;
+  c.field("subdivision_level", &O::subdivision_level,
+          "Subdivisions of the face before meshing, 0-3 (4 allowed) [-]")
+      .choice("scheme", &O::scheme,
+              Choices<SubdivisionScheme>{{SubdivisionScheme::Butterfly, "butterfly"},
+                                         {SubdivisionScheme::Loop, "loop"}},
+              "Subdivision: butterfly (interpolating) or loop (approximating, smoother)")
+      .field("fat_fraction", &O::fat_fraction, "Share of the tissue depth that is fat [-]")
+      .field("skin_young_modulus_pa", &O::skin_young_modulus_pa, "Skin membrane, in vivo [Pa]")
+      .field("skin_thickness_m", &O::skin_thickness_m, "Skin membrane thickness [m]")
+      .field("fat_young_modulus_pa", &O::fat_young_modulus_pa, "Fat layer [Pa]")
+      .field("muscle_young_modulus_pa", &O::muscle_young_modulus_pa, "Muscle layer, passive [Pa]")
+      .field("sliding_plane_young_modulus_pa", &O::sliding_plane_young_modulus_pa,
+             "The muscle layer's springs over the bone (the sliding plane, areolar tissue) "
+             "[Pa]; negative: no sliding plane, the muscle layer is homogeneous")
+      .field("ligaments", &O::ligaments,
+             "The retaining ligaments (a list of RetainingLigament; a copy: assign a new list)")
+      .field("density_kg_m3", &O::density_kg_m3, "Soft tissue density [kg/m^3]");
+}
+
+void tissue_shape_fields(OptionsClass<TissueOptions>& c) {
+  using O = TissueOptions;
+  c.field("normal_smoothing_radius_m", &O::normal_smoothing_radius_m,
+          "Gaussian radius for the offset directions [m]")
+      .field("depth_interpolation_power", &O::depth_interpolation_power,
+             "Inverse-distance weighting exponent [-]")
+      .field("default_depth_m", &O::default_depth_m, "Depth when a face has no depth landmarks [m]")
+      .field("min_depth_m", &O::min_depth_m, "Floor of the curvature limit [m]")
+      .field("max_depth_curvature", &O::max_depth_curvature,
+             "Depth <= this / curvature of the offset field [-]")
+      .field("edge_share", &O::edge_share, "Share of each prism's volume given to edges [-]")
+      .field("vertical_share", &O::vertical_share, "... to verticals [-]")
+      .field("diagonal_share", &O::diagonal_share, "... to diagonals [-]")
+      .field("hold_boundary", &O::hold_boundary, "Clamp all three surfaces on the face outline")
+      .field("free_lip_bone", &O::free_lip_bone, "The red lip has no bone: its deep nodes are free")
+      .field("depth_targets", &O::depth_targets,
+             "Depth targets at landmarks (a list of DepthTarget; a copy: assign a new list)");
+}
+
+void bind_tissue_options(py::module_& m) {
+  bind_tissue_parts(m);
+  OptionsClass<TissueOptions> c(
+      m, "TissueOptions",
+      "How the tissue is built (include/sabiom/tissue/tissue.hpp), checked by build_tissue");
+  tissue_layer_fields(c);
+  tissue_shape_fields(c);
+  c.finish();
 }
 
 // Face, default_face and load_face.
@@ -237,13 +533,17 @@ void bind_tissue(py::module_& m) {
       });
   m.def(
       "build_tissue",
-      [](std::shared_ptr<Face> face, int level) {
-        TissueOptions o;
-        o.subdivision_level = level;
+      [](std::shared_ptr<Face> face, std::optional<int> level,
+         std::optional<TissueOptions> options) {
+        TissueOptions o = options.value_or(TissueOptions{});
+        // Without options the level is 1, the level of before TissueOptions; given, it wins.
+        if (level || !options) o.subdivision_level = level.value_or(1);
         py::gil_scoped_release release;
         return std::make_shared<Tissue>(build_tissue(*face, o));
       },
-      py::arg("face"), py::arg("level") = 1, "The tissue over a face, subdivided `level` times");
+      py::arg("face"), py::arg("level") = py::none(), py::arg("options") = py::none(),
+      "The tissue over a face, subdivided `level` times (default: options.subdivision_level "
+      "with options, else 1); `level` overrides options.subdivision_level");
   m.def(
       "skin_positions",
       [](const Tissue& t, const Positions& x) {
@@ -310,6 +610,114 @@ void bind_expressions(py::module_& m) {
       .def_property_readonly("last_key_s", &Timeline::last_key_s);
 }
 
+// The frames of a playback, gathered in C++ (no Python per frame): the times, the positions of
+// the first `rows` nodes (all, or the skin's) and the activations of each frame.
+struct Frames {
+  py::ssize_t rows = 0;
+  std::vector<double> t_s, x, activation;
+  void add(const PlaybackFrame& f) {
+    t_s.push_back(f.t_s);
+    x.insert(x.end(), f.state->x.data(), f.state->x.data() + 3 * rows);
+    activation.insert(activation.end(), f.activation.begin(), f.activation.end());
+  }
+};
+
+// A float64 array of `shape` that owns `v` (no copy).
+py::array owned_array(std::vector<double>&& v, std::vector<py::ssize_t> shape) {
+  auto* owned = new std::vector<double>(std::move(v));
+  py::capsule free_it(owned, [](void* p) { delete static_cast<std::vector<double>*>(p); });
+  return py::array_t<double>(std::move(shape), owned->data(), free_it);
+}
+
+py::dict playback_dict(PlaybackResult&& r, Frames&& f, const Tissue& tissue, const Rig& rig) {
+  const auto n = static_cast<py::ssize_t>(f.t_s.size());
+  py::dict d;
+  d["t_s"] = owned_array(std::move(f.t_s), {n});
+  d["x"] = owned_array(std::move(f.x), {n, f.rows, py::ssize_t{3}});
+  d["activation"] =
+      owned_array(std::move(f.activation), {n, static_cast<py::ssize_t>(rig.muscles.size())});
+  d["final_state"] = std::move(r.final_state);
+  d["steps"] = r.steps;
+  d["time_step_s"] = r.time_step_s;
+  d["unconverged"] = r.unconverged;
+  d["worst_residual_n"] = r.worst_residual_n;
+  d["worst_residual_node"] = r.worst_residual_node;
+  d["worst_residual_t_s"] = r.worst_residual_t_s;
+  d["prepare_s"] = r.prepare_s;
+  d["simulate_s"] = r.simulate_s;
+  if (tissue.face.mediapipe_topology) d["apex"] = measures_dict(r.apex);
+  return d;
+}
+
+PlaybackOptions playback_options(double duration_s, double fps, double static_increment) {
+  PlaybackOptions po;
+  po.duration_s = duration_s;
+  po.fps = fps;
+  po.static_increment = static_increment;
+  return po;
+}
+
+constexpr const char* kPlayReturns =
+    "; returns a dict: t_s (frames,), x (frames, nodes, 3) positions [m] (the skin's n rows with "
+    "skin_only), activation (frames, muscles), final_state, steps, time_step_s, unconverged, "
+    "worst_residual_n, worst_residual_node, worst_residual_t_s, prepare_s, simulate_s and apex "
+    "(the final frame's measures, MediaPipe faces)";
+
+// play on a simulator of its own and Simulator.play on a prepared one (rig/playback.hpp).
+void bind_playback(py::module_& m) {
+  m.def(
+      "play",
+      [](std::shared_ptr<Tissue> tissue, std::shared_ptr<Rig> rig, const Timeline& timeline,
+         double duration_s, double fps, std::optional<DynamicsOptions> options, double dt_s,
+         double static_increment, const std::vector<double>& scales, bool skin_only) {
+        PlaybackOptions po = playback_options(duration_s, fps, static_increment);
+        po.dynamics = options.value_or(DynamicsOptions{});
+        po.dt_s = dt_s;
+        Frames f{skin_only ? tissue->n : tissue->num_nodes(), {}, {}, {}};
+        PlaybackResult r;
+        {
+          py::gil_scoped_release release;
+          r = play(tissue, *rig, timeline, scales, po,
+                   [&f](const PlaybackFrame& fr) { f.add(fr); });
+        }
+        return playback_dict(std::move(r), std::move(f), *tissue, *rig);
+      },
+      py::arg("tissue"), py::arg("rig"), py::arg("timeline"), py::arg("duration_s") = 1.0,
+      py::arg("fps") = 30.0, py::arg("options") = py::none(), py::arg("dt_s") = 0.0,
+      py::arg("static_increment") = 0.25, py::arg("scales") = std::vector<double>{},
+      py::arg("skin_only") = false,
+      (std::string("Plays a timeline from rest for duration_s, frames 0..round(duration_s x fps); "
+                   "the step: dt_s (0: 1/60 s for backward Euler, a stable one for the explicit "
+                   "integrators) rounded down to divide the frame interval, replacing "
+                   "options.time_step_s") +
+       kPlayReturns)
+          .c_str());
+}
+
+void bind_simulator_play(py::class_<PySimulator>& c) {
+  c.def(
+      "play",
+      [](PySimulator& s, const Timeline& timeline, double duration_s, double fps,
+         double static_increment, const std::vector<double>& scales, bool skin_only) {
+        const PlaybackOptions po = playback_options(duration_s, fps, static_increment);
+        Frames f{skin_only ? s.tissue->n : s.tissue->num_nodes(), {}, {}, {}};
+        PlaybackResult r;
+        {
+          py::gil_scoped_release release;
+          r = play(*s.sim, s.rig, timeline, scales, po,
+                   [&f](const PlaybackFrame& fr) { f.add(fr); });
+        }
+        return playback_dict(std::move(r), std::move(f), *s.tissue, s.rig);
+      },
+      py::arg("timeline"), py::arg("duration_s") = 1.0, py::arg("fps") = 30.0,
+      py::arg("static_increment") = 0.25, py::arg("scales") = std::vector<double>{},
+      py::arg("skin_only") = false,
+      (std::string("Plays a timeline from rest on this simulator (its factorisations reused), "
+                   "round(frame interval / time_step_s) steps per frame") +
+       kPlayReturns)
+          .c_str());
+}
+
 // State and Simulator.
 void bind_simulator(py::module_& m) {
   py::class_<State>(m, "State", "Positions, velocities and muscle forces at a time")
@@ -338,17 +746,26 @@ void bind_simulator(py::module_& m) {
       .def_readonly("step", &State::step)
       .def("copy", [](const State& s) { return State(s); });
 
-  py::class_<PySimulator>(m, "Simulator", "The physics of a tissue and rig")
-      .def(py::init([](std::shared_ptr<Tissue> tissue, std::shared_ptr<Rig> rig,
-                       const std::string& integrator, double time_step_s, double tolerance_n,
-                       int max_iterations, int threads) {
-             return std::make_unique<PySimulator>(
-                 tissue, *rig,
-                 dynamics(integrator, time_step_s, tolerance_n, max_iterations, threads));
-           }),
-           py::arg("tissue"), py::arg("rig"), py::arg("integrator") = "backward-euler",
-           py::arg("time_step_s") = 1.0 / 60.0, py::arg("tolerance_n") = 1e-5,
-           py::arg("max_iterations") = 100, py::arg("threads") = 1)
+  py::class_<PySimulator> sim(m, "Simulator", "The physics of a tissue and rig");
+  sim.def(py::init([](std::shared_ptr<Tissue> tissue, std::shared_ptr<Rig> rig,
+                      std::optional<std::string> integrator, std::optional<double> time_step_s,
+                      std::optional<double> tolerance_n, std::optional<int> max_iterations,
+                      std::optional<int> threads, std::optional<DynamicsOptions> options) {
+            return std::make_unique<PySimulator>(
+                tissue, *rig,
+                dynamics(std::move(options), integrator, time_step_s, tolerance_n, max_iterations,
+                         threads));
+          }),
+          py::arg("tissue"), py::arg("rig"), py::arg("integrator") = py::none(),
+          py::arg("time_step_s") = py::none(), py::arg("tolerance_n") = py::none(),
+          py::arg("max_iterations") = py::none(), py::arg("threads") = py::none(),
+          py::arg("options") = py::none(),
+          "`options` (a DynamicsOptions; default: its defaults), with the keywords given "
+          "overriding its fields integrator, time_step_s, newton_tolerance_n (tolerance_n), "
+          "newton_max_iterations (max_iterations) and threads")
+      .def_property_readonly(
+          "options", [](const PySimulator& s) { return s.model->options(); },
+          "A copy of the model's DynamicsOptions")
       .def("rest_state", [](const PySimulator& s) { return rest_state(*s.model); })
       .def(
           "step",
@@ -374,6 +791,7 @@ void bind_simulator(py::module_& m) {
           "The static equilibrium for held activations, from rest in load steps of `increment`")
       .def_property_readonly("time_step_s",
                              [](const PySimulator& s) { return s.options.time_step_s; });
+  bind_simulator_play(sim);
 }
 
 // measure: the mouth measures of a pose.
@@ -554,10 +972,13 @@ PYBIND11_MODULE(sabiom, m) {
   m.def("data_dir", &data_dir, "The data folder (rig, expressions) the library reads");
   // Classes before the functions that take them, so their signatures name them.
   bind_faces(m);
+  bind_dynamics_options(m);
+  bind_tissue_options(m);
   bind_tissue(m);
   bind_rig(m);
   bind_expressions(m);
   bind_simulator(m);
+  bind_playback(m);
   bind_measures(m);
   bind_render(m);
   bind_exports(m);
