@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -35,6 +36,7 @@
 #include <sabiom/tissue/face.hpp>
 #include <sabiom/tissue/tissue.hpp>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -257,6 +259,16 @@ class OptionsClass {
     return *this;
   }
 
+  // A field seen from Python as a V (a string, a tuple) through `get` and `set`.
+  template <class V, class Get, class Set>
+  OptionsClass& converted(const char* name, Get get, Set set, const char* doc) {
+    cls_.def_property(
+        name, [get](const T& t) { return get(t); }, [set](T& t, const V& v) { set(t, v); }, doc);
+    fields_->push_back({name, [get](const T& t) { return py::cast(get(t)); },
+                        [set](T& t, py::handle v) { set(t, v.cast<V>()); }});
+    return *this;
+  }
+
   // The constructor and the methods over all fields; call after the last field.
   void finish() {
     const auto fields = fields_;
@@ -277,9 +289,12 @@ class OptionsClass {
       }
       return name + "(" + s + ")";
     });
-    cls_.def("__eq__", [fields](const T& a, const T& b) {
-      return std::all_of(fields->begin(), fields->end(),
-                         [&](const Field& f) { return f.get(a).equal(f.get(b)); });
+    // Another type (None for an optional camera) is not equal, as Python's own objects.
+    cls_.def("__eq__", [fields](const T& a, const py::object& other) -> py::object {
+      if (!py::isinstance<T>(other)) return py::reinterpret_borrow<py::object>(Py_NotImplemented);
+      const T& b = other.cast<const T&>();
+      return py::bool_(std::all_of(fields->begin(), fields->end(),
+                                   [&](const Field& f) { return f.get(a).equal(f.get(b)); }));
     });
     cls_.def("copy", [](const T& t) { return T(t); });
     py::list names;
@@ -472,6 +487,122 @@ void bind_tissue_options(py::module_& m) {
       "How the tissue is built (include/sabiom/tissue/tissue.hpp), checked by build_tissue");
   tissue_layer_fields(c);
   tissue_shape_fields(c);
+  c.finish();
+}
+
+using Triple = std::tuple<double, double, double>;
+using Colour = std::tuple<int, int, int, int>;
+
+// A Vec3 member as an (x, y, z) tuple.
+template <class T>
+auto vec3_get(Vec3 T::*member) {
+  return [member](const T& t) { return Triple{(t.*member).x(), (t.*member).y(), (t.*member).z()}; };
+}
+template <class T>
+auto vec3_set(Vec3 T::*member) {
+  return [member](T& t, const Triple& v) {
+    t.*member = Vec3(std::get<0>(v), std::get<1>(v), std::get<2>(v));
+  };
+}
+
+// An Rgba member as an (r, g, b, a) tuple of 0-255; other values are sabiom.Error naming it.
+template <class T>
+auto rgba_get(Rgba T::*member) {
+  return [member](const T& t) {
+    const Rgba c = t.*member;
+    return Colour{c.r, c.g, c.b, c.a};
+  };
+}
+template <class T>
+auto rgba_set(Rgba T::*member, std::string where) {
+  return [member, where](T& t, const Colour& v) {
+    const std::array<int, 4> c{std::get<0>(v), std::get<1>(v), std::get<2>(v), std::get<3>(v)};
+    for (int x : c)
+      if (x < 0 || x > 255) throw Error(where + ": " + std::to_string(x) + " outside 0-255");
+    t.*member = {static_cast<std::uint8_t>(c[0]), static_cast<std::uint8_t>(c[1]),
+                 static_cast<std::uint8_t>(c[2]), static_cast<std::uint8_t>(c[3])};
+  };
+}
+
+// Camera, RenderOptions::camera.
+void bind_camera(py::module_& m) {
+  OptionsClass<Camera>(m, "Camera", "A perspective camera in the face's frame")
+      .converted<Triple>("eye", vec3_get(&Camera::eye), vec3_set(&Camera::eye), "Eye [m]")
+      .converted<Triple>("target", vec3_get(&Camera::target), vec3_set(&Camera::target),
+                         "The point looked at [m]")
+      .converted<Triple>("up", vec3_get(&Camera::up), vec3_set(&Camera::up), "Up direction")
+      .field("fov_y_deg", &Camera::fov_y_deg, "Vertical field of view [deg]")
+      .field("near_m", &Camera::near_m, "Near clip distance [m]")
+      .field("far_m", &Camera::far_m, "Far clip distance [m]")
+      .finish();
+}
+
+// RenderOptions: the camera, the layers and the heat map.
+void render_view_fields(OptionsClass<RenderOptions>& c) {
+  using O = RenderOptions;
+  c.field("width", &O::width, "Image width, colour bar included [px]")
+      .field("height", &O::height, "Image height [px]")
+      .choice("view", &O::view,
+              Choices<View>{{View::Frontal, to_string(View::Frontal)},
+                            {View::Left, to_string(View::Left)},
+                            {View::Right, to_string(View::Right)},
+                            {View::Mouth, to_string(View::Mouth)}},
+              "The standard view fitted to the face")
+      .field("camera", &O::camera, "A Camera, overriding `view` (its aspect is the image's)")
+      .field("fov_y_deg", &O::fov_y_deg, "Field of view of the fitted view cameras [deg]")
+      .converted<std::string>(
+          "layers", [](const O& o) { return to_string(o.layers); },
+          [](O& o, const std::string& v) { o.layers = parse_layers(v); },
+          "The layers shown: a comma-separated list of skin, fascia, bone, muscles (or all)")
+      .choice("cutaway", &O::cutaway,
+              Choices<Cutaway>{{Cutaway::Auto, to_string(Cutaway::Auto)},
+                               {Cutaway::Clip, to_string(Cutaway::Clip)},
+                               {Cutaway::Transparent, to_string(Cutaway::Transparent)},
+                               {Cutaway::None, to_string(Cutaway::None)}},
+              "How the skin shows the layers beneath")
+      .field("wireframe", &O::wireframe, "The skin's triangle edges")
+      .field("heatmap", &O::heatmap,
+             "Heat map of the skin displacement |x - reference| [mm] (needs a reference)")
+      .choice("colour_map", &O::colour_map,
+              Choices<ColourMap>{{ColourMap::Viridis, to_string(ColourMap::Viridis)},
+                                 {ColourMap::Inferno, to_string(ColourMap::Inferno)}},
+              "The heat map's colours")
+      .field("heat_min_mm", &O::heat_min_mm, "Bottom of the heat map's range [mm]")
+      .field("heat_max_mm", &O::heat_max_mm,
+             "Top of the heat map's range [mm]; <= heat_min_mm: automatic")
+      .field("colour_bar", &O::colour_bar, "With the heat map: a bar with its range in mm");
+}
+
+// RenderOptions: what else is drawn and the colours.
+void render_look_fields(OptionsClass<RenderOptions>& c) {
+  using O = RenderOptions;
+  c.field("mouth_cavity", &O::mouth_cavity, "A dark mouth cavity behind the lips")
+      .field("teeth", &O::teeth, "The rig's teeth, moved with the jaw")
+      .field("muscle_radius_scale", &O::muscle_radius_scale,
+             "Drawn cylinder radius / the muscle's radius [-]")
+      .field("lighting", &O::lighting, "False: flat, unlit colours (exact heat-map colours)")
+      .field("title", &O::title, "Drawn at the top of the image when not empty")
+      .converted<Colour>("background", rgba_get(&O::background),
+                         rgba_set(&O::background, "RenderOptions.background"),
+                         "Background (r, g, b, a), sRGB 0-255")
+      .converted<Colour>("skin_colour", rgba_get(&O::skin_colour),
+                         rgba_set(&O::skin_colour, "RenderOptions.skin_colour"),
+                         "Skin (r, g, b, a), sRGB 0-255")
+      .converted<Colour>("lip_colour", rgba_get(&O::lip_colour),
+                         rgba_set(&O::lip_colour, "RenderOptions.lip_colour"),
+                         "The red lip (r, g, b, a), sRGB 0-255")
+      .converted<Colour>("teeth_colour", rgba_get(&O::teeth_colour),
+                         rgba_set(&O::teeth_colour, "RenderOptions.teeth_colour"),
+                         "Teeth (r, g, b, a), sRGB 0-255");
+}
+
+void bind_render_options(py::module_& m) {
+  bind_camera(m);
+  OptionsClass<RenderOptions> c(
+      m, "RenderOptions",
+      "How render() draws a pose (include/sabiom/render/render.hpp), checked by render()");
+  render_view_fields(c);
+  render_look_fields(c);
   c.finish();
 }
 
@@ -811,17 +942,20 @@ void bind_render(py::module_& m) {
   m.def(
       "render",
       [](const Tissue& t, const Positions& x, std::optional<Positions> reference,
-         std::shared_ptr<Rig> rig, std::optional<std::vector<double>> activation, int width,
-         int height, const std::string& view, bool heatmap, const std::string& title) {
+         std::shared_ptr<Rig> rig, std::optional<std::vector<double>> activation,
+         std::optional<int> width, std::optional<int> height, std::optional<std::string> view,
+         std::optional<bool> heatmap, std::optional<std::string> title,
+         std::optional<RenderOptions> options) {
         const Eigen::VectorXd xv = to_nodes(t, x, "x");
         std::optional<Eigen::VectorXd> ref;
         if (reference) ref = to_nodes(t, *reference, "reference");
-        RenderOptions o;
-        o.width = width;
-        o.height = height;
-        o.view = parse_view(view);
-        o.heatmap = heatmap;
-        o.title = title;
+        // The keywords given override the options' fields, as in Simulator.
+        RenderOptions o = options.value_or(RenderOptions{});
+        if (width) o.width = *width;
+        if (height) o.height = *height;
+        if (view) o.view = parse_view(*view);
+        if (heatmap) o.heatmap = *heatmap;
+        if (title) o.title = *title;
         Image img;
         {
           py::gil_scoped_release release;
@@ -831,9 +965,12 @@ void bind_render(py::module_& m) {
         return image_array(std::move(img));
       },
       py::arg("tissue"), py::arg("x"), py::arg("reference") = py::none(), py::arg("rig") = nullptr,
-      py::arg("activation") = py::none(), py::arg("width") = 640, py::arg("height") = 640,
-      py::arg("view") = "frontal", py::arg("heatmap") = false, py::arg("title") = "",
-      "A (height, width, 4) uint8 image of the pose (headless OpenGL)");
+      py::arg("activation") = py::none(), py::arg("width") = py::none(),
+      py::arg("height") = py::none(), py::arg("view") = py::none(), py::arg("heatmap") = py::none(),
+      py::arg("title") = py::none(), py::arg("options") = py::none(),
+      "A (height, width, 4) uint8 image of the pose (headless OpenGL): `options` (a "
+      "RenderOptions; default: 640 x 640, frontal), with the keywords given overriding its "
+      "fields");
   m.def(
       "write_png",
       [](const std::string& path,
@@ -974,6 +1111,7 @@ PYBIND11_MODULE(sabiom, m) {
   bind_faces(m);
   bind_dynamics_options(m);
   bind_tissue_options(m);
+  bind_render_options(m);
   bind_tissue(m);
   bind_rig(m);
   bind_expressions(m);

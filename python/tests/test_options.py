@@ -11,6 +11,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 STRUCTS = [
     (sabiom.DynamicsOptions, "include/sabiom/physics/model.hpp", "DynamicsOptions"),
     (sabiom.TissueOptions, "include/sabiom/tissue/tissue.hpp", "TissueOptions"),
+    (sabiom.RenderOptions, "include/sabiom/render/render.hpp", "RenderOptions"),
+    (sabiom.Camera, "include/sabiom/render/render.hpp", "Camera"),
 ]
 
 
@@ -68,6 +70,14 @@ def other_value(cls, name, value):
     """A valid value of the field's type that differs from `value`."""
     if name in cls.choices:
         return next(c for c in cls.choices[name] if c != value)
+    if name == "layers":
+        return "skin,bone"
+    if name == "camera":
+        return sabiom.Camera(eye=(0.0, 0.1, 0.6), fov_y_deg=30.0)
+    if isinstance(value, str):
+        return value + " changed"
+    if isinstance(value, tuple):  # a colour (0-255) or a point
+        return tuple(255 - c if isinstance(c, int) else c + 1.0 for c in value)
     if isinstance(value, bool):
         return not value
     if isinstance(value, int):
@@ -211,3 +221,16 @@ def test_play_returns_arrays_that_match_stepping_by_hand(tissue, rig, joy):
     assert own["x"].shape == (frames, tissue.n, 3)
     np.testing.assert_array_equal(own["x"], played["x"][:, :tissue.n])
     assert set(own["apex"]) >= {"corner_left", "width_change_mm"}
+
+
+def test_render_options(tissue):
+    o = sabiom.RenderOptions(width=64, height=48, background=(0, 0, 0, 255), lighting=False)
+    img = sabiom.render(tissue, tissue.rest, options=o)
+    assert img.shape == (48, 64, 4) and tuple(img[0, 0]) == (0, 0, 0, 255)
+    assert sabiom.render(tissue, tissue.rest, width=40, options=o).shape == (48, 40, 4)
+    with pytest.raises(sabiom.Error, match="RenderOptions.background: 300 outside 0-255"):
+        sabiom.RenderOptions(background=(300, 0, 0, 255))
+    with pytest.raises(sabiom.Error, match="layer 'skull'"):
+        sabiom.RenderOptions(layers="skin,skull")
+    with pytest.raises(sabiom.Error, match="image size"):
+        sabiom.render(tissue, tissue.rest, options=sabiom.RenderOptions(width=0))
