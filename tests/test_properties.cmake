@@ -11,7 +11,7 @@ set(_sabiom_costs
   "FitRoundTrip.Sadness" 35 0
   "FitRoundTrip.Disgust" 27 0
   "Expressions.JoyAgreesAcrossLevels" 24 0
-  "Demo.MainJobWritesEverythingAndItsPageLoadsInChromium" 19 58
+  "Demo.MainJobWritesEverythingAndItsPageLoadsInChromium" 31 58
   "FitRoundTrip.Joy" 16 27
   "Expressions.AgreeWithScannedFacesFromIctFaceKit" 16 0
   "FitCommand.AstronautSmiles" 11 18

@@ -33,6 +33,19 @@ std::string chromium() {
   return "";
 }
 
+// The paper's four expressions in Release, where the clients (Blender, three.js) open their
+// clips; two under the sanitizers, whose run checks the same code on fewer solves.
+const std::vector<std::string>& demo_expressions() {
+  static const std::vector<std::string> all{"joy", "sadness", "disgust", "kiss"};
+  static const std::vector<std::string> two{"joy", "kiss"};
+  return test::sanitizer_build() ? two : all;
+}
+std::string joined(const std::vector<std::string>& names) {
+  std::string s;
+  for (const std::string& n : names) s += (s.empty() ? "" : ",") + n;
+  return s;
+}
+
 // ctest runs every test in its own process: one test runs the demo once and checks it all.
 const fs::path& demo_dir() {
   static const fs::path dir = [] {
@@ -43,9 +56,9 @@ const fs::path& demo_dir() {
     // the apex poses, forty more of them (the Release run checks the targets, in three.js).
     const std::string targets = test::sanitizer_build() ? " --no-muscle-targets" : "";
     const auto r =
-        run_command(cli("demo --subdivide 0 --expressions joy,kiss --size 160 "
-                        "--movie-size 96 --fps 10 --dt 0.02" +
-                        targets + " --out " + shell_quote(d.string())));
+        run_command(cli("demo --subdivide 0 --expressions " + joined(demo_expressions()) +
+                        " --size 160 --movie-size 96 --fps 10 --dt 0.02" + targets + " --out " +
+                        shell_quote(d.string())));
     EXPECT_EQ(r.exit_code, 0) << r.output();
     EXPECT_TRUE(contains(r.output(), "index.html")) << r.output();
     return d;
@@ -59,14 +72,17 @@ void check_files() {
        {"index.html", "summary.json", "grid.png", "grid-mouth.png", "grid-heatmap.png",
         "export/face.glb", "export/neutral.obj", "export/joy.pc2", "export/kiss.pc2"})
     EXPECT_TRUE(fs::exists(d / f)) << f;
-  // Neutral and the two expressions side by side (160 px panels), the mouth grid less tall.
+  // Neutral and the expressions side by side (160 px panels), the mouth grid less tall.
   const Image grid = read_png((d / "grid.png").string());
   const Image mouths = read_png((d / "grid-mouth.png").string());
-  EXPECT_GE(grid.width(), 3 * 160);
-  EXPECT_LT(grid.width(), 4 * 160);
+  const int panels = static_cast<int>(demo_expressions().size()) + 1;
+  EXPECT_GE(grid.width(), panels * 160);
+  EXPECT_LT(grid.width(), (panels + 1) * 160);
   EXPECT_EQ(mouths.width(), grid.width());
   EXPECT_LT(mouths.height(), grid.height());
-  for (const char* e : {"joy", "kiss"}) {
+  for (const std::string& name : demo_expressions()) {
+    const char* e = name.c_str();
+    EXPECT_TRUE(fs::exists(d / "export" / (name + ".pc2"))) << name;
     for (const char* f : {"frontal.png", "compare.png", "lateral.png", "mouth.png", "heatmap.png",
                           "muscles.png", "forces.svg", "landmarks.svg"}) {
       EXPECT_TRUE(fs::exists(d / e / f)) << e << "/" << f;
@@ -174,10 +190,10 @@ void check_export_files() {
 void check_blender() {
   ASSERT_TRUE(fs::exists("/usr/bin/blender"))
       << "Debian's blender is not installed (scripts/setup.sh installs it)";
-  const auto r =
-      run_command("/usr/bin/blender -b --factory-startup --python-exit-code 1 --python " +
-                  shell_quote(std::string(SABIOM_SOURCE_DIR) + "/tests/clients/blender_check.py") +
-                  " -- " + shell_quote((demo_dir() / "export").string()) + " joy,kiss");
+  const auto r = run_command(
+      "/usr/bin/blender -b --factory-startup --python-exit-code 1 --python " +
+      shell_quote(std::string(SABIOM_SOURCE_DIR) + "/tests/clients/blender_check.py") + " -- " +
+      shell_quote((demo_dir() / "export").string()) + " " + joined(demo_expressions()));
   EXPECT_EQ(r.exit_code, 0) << r.output();
   EXPECT_TRUE(contains(r.out, "blender_check: passed")) << r.output();
 }
@@ -225,9 +241,9 @@ void check_threejs() {
   for (const char* name : {"kiss", "zygomaticus_major.L", "mouthSmileLeft", "jawOpen",
                            "mouthPucker", "mouthFunnel", "mouthLeft"})
     EXPECT_NE(std::find(targets.begin(), targets.end(), name), targets.end()) << name;
-  ASSERT_EQ(j["clips"].size(), 2u);
-  EXPECT_EQ(j["clips"][0]["name"], "joy");
-  EXPECT_EQ(j["clips"][1]["name"], "kiss");
+  ASSERT_EQ(j["clips"].size(), demo_expressions().size());
+  for (std::size_t k = 0; k < demo_expressions().size(); ++k)
+    EXPECT_EQ(j["clips"][k]["name"], demo_expressions()[k]);
   EXPECT_GT(j["weights"][0].get<double>(), 0.05) << "joy half-way in its clip";
   EXPECT_TRUE(j["hasUv"].get<bool>());
   // The screenshot: not blank, the face (non-white pixels) in frame, away from the edges.
@@ -309,12 +325,13 @@ void check_view3d_report(const nlohmann::json& j) {
   const std::vector<std::string> targets = j.value("targets", std::vector<std::string>{});
   for (const char* name : {"joy", "kiss", "zygomaticus_major.L", "jaw", "jawOpen", "mouthFunnel"})
     EXPECT_NE(std::find(targets.begin(), targets.end(), name), targets.end()) << name;
-  EXPECT_EQ(j["groups"].value("Expressions", 0), 2) << j["groups"].dump();
+  EXPECT_EQ(j["groups"].value("Expressions", 0), static_cast<int>(demo_expressions().size()))
+      << j["groups"].dump();
   EXPECT_GT(j["groups"].value("Muscles", 0), 10) << j["groups"].dump();
   EXPECT_GT(j["groups"].value("ARKit shapes", 0), 10) << j["groups"].dump();
-  ASSERT_EQ(j["clips"].size(), 2u) << j.dump();
-  EXPECT_EQ(j["clips"][0]["name"], "joy");
-  EXPECT_EQ(j["clips"][1]["name"], "kiss");
+  ASSERT_EQ(j["clips"].size(), demo_expressions().size()) << j.dump();
+  for (std::size_t k = 0; k < demo_expressions().size(); ++k)
+    EXPECT_EQ(j["clips"][k]["name"], demo_expressions()[k]);
 }
 
 // Pixels of `a` and `b` that differ (by more than 24 in the sum of the channels), inside the
