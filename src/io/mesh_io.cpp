@@ -1218,6 +1218,17 @@ TriMesh load_mesh(const std::string& path, double scale) {
   return load_gltf(path, data, ext == ".glb", scale);
 }
 
+// One OBJ record: the keyword, then each coordinate at 9 significant digits.
+template <class V>
+void append_obj_line(std::string& b, const char* keyword, const V& values) {
+  b += keyword;
+  for (Eigen::Index k = 0; k < values.size(); ++k) {
+    b += ' ';
+    append_g9(b, values[k]);
+  }
+  b += '\n';
+}
+
 void write_obj(const std::string& path, const TriMesh& mesh, const std::string& comment,
                bool normals) {
   check_writable_mesh(path, mesh);
@@ -1225,34 +1236,18 @@ void write_obj(const std::string& path, const TriMesh& mesh, const std::string& 
   std::string& b = out.buffer();
   append_comment_lines(b, comment, "# ");
   for (const Vec3& p : mesh.positions) {
-    b += "v ";
-    append_g9(b, p.x());
-    b += ' ';
-    append_g9(b, p.y());
-    b += ' ';
-    append_g9(b, p.z());
-    b += '\n';
+    append_obj_line(b, "v", p);
     out.maybe_flush();
   }
   for (const Vec2& t : mesh.uv) {
-    b += "vt ";
-    append_g9(b, t.x());
-    b += ' ';
-    append_g9(b, t.y());
-    b += '\n';
+    append_obj_line(b, "vt", t);
     out.maybe_flush();
   }
   if (normals) {
     for (Vec3 n : vertex_normals(mesh.positions, mesh.triangles)) {
       // A vertex in no (or only degenerate) triangles: +z, so that every `vn` is a unit vector.
       if (!n.allFinite() || n.squaredNorm() < 0.5) n = Vec3::UnitZ();
-      b += "vn ";
-      append_g9(b, n.x());
-      b += ' ';
-      append_g9(b, n.y());
-      b += ' ';
-      append_g9(b, n.z());
-      b += '\n';
+      append_obj_line(b, "vn", n);
       out.maybe_flush();
     }
   }
