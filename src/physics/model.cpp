@@ -69,6 +69,13 @@ void check_options(const DynamicsOptions& o) {
         "must be > 0");
   check(o.contact_cache_bytes > 0 && std::isfinite(o.contact_cache_bytes), "contact_cache_bytes",
         o.contact_cache_bytes, "must be > 0");
+  check(o.constant_max_iterations > 0, "constant_max_iterations", o.constant_max_iterations,
+        "must be > 0");
+  check(o.tangent_fallback_residual_n >= 0, "tangent_fallback_residual_n",
+        o.tangent_fallback_residual_n, "must be >= 0 (0: never)");
+  check(o.anderson_history >= 0, "anderson_history", o.anderson_history, "must be >= 0 (0: off)");
+  check(o.max_displacement_m > 0, "max_displacement_m", o.max_displacement_m, "must be > 0");
+  check(o.max_kinetic_energy_j > 0, "max_kinetic_energy_j", o.max_kinetic_energy_j, "must be > 0");
 }
 
 void check_muscles(const std::vector<MuscleLoad>& muscles, const Tissue& t) {

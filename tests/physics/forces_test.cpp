@@ -387,6 +387,28 @@ TEST_F(ForcesTest, FibreTensionFollowsTheForceLengthCurve) {
   EXPECT_THROW(Model(tissue_, mus, off), Error);
 }
 
+// Solver and blow-up options out of range: an error naming the field and the value.
+TEST_F(ForcesTest, SolverOptionsOutOfRangeNameTheFieldAndTheValue) {
+  const std::vector<MuscleLoad> mus = axis_and_fibre_muscles(*tissue_);
+  const std::vector<std::pair<const char*, void (*)(DynamicsOptions&)>> bad = {
+      {"constant_max_iterations = 0", [](DynamicsOptions& o) { o.constant_max_iterations = 0; }},
+      {"tangent_fallback_residual_n = -1",
+       [](DynamicsOptions& o) { o.tangent_fallback_residual_n = -1; }},
+      {"anderson_history = -2", [](DynamicsOptions& o) { o.anderson_history = -2; }},
+      {"max_displacement_m = 0", [](DynamicsOptions& o) { o.max_displacement_m = 0; }},
+      {"max_kinetic_energy_j = -3", [](DynamicsOptions& o) { o.max_kinetic_energy_j = -3; }}};
+  for (const auto& [expected, edit] : bad) {
+    DynamicsOptions o;
+    edit(o);
+    try {
+      Model(tissue_, mus, o);
+      ADD_FAILURE() << expected << ": accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST_F(ForcesTest, MuscleFormsThatAreNotValidAreRejected) {
   std::vector<MuscleLoad> mus = axis_and_fibre_muscles(*tissue_);
   mus[0].axis = Vec3(0, 0, 2);
